@@ -1,0 +1,37 @@
+# utm-toolkit: `make demo` and `make test` do everything, creating .venv on first use.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PLUGINS := $(wildcard plugins/*/pyproject.toml)
+
+.PHONY: install demo test bench lint system-deps clean
+
+$(STAMP): pyproject.toml $(PLUGINS) scripts/install-system-deps.sh
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip setuptools wheel
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	@for p in $(dir $(PLUGINS)); do $(BIN)/python -m pip install -q -e $$p || exit 1; done
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+# Debian packages the browser tests need (chromium); a no-op when already present.
+system-deps:
+	@bash scripts/install-system-deps.sh
+
+demo: install
+	$(BIN)/python -m utm_toolkit.demo
+
+test: install system-deps
+	$(BIN)/python -m pytest -n 2 --dist loadfile
+
+bench: install
+	$(BIN)/python -m benchmarks
+
+lint: install
+	$(BIN)/ruff check utm_toolkit tests benchmarks plugins
+	$(BIN)/mypy utm_toolkit
+
+clean:
+	rm -rf $(VENV) .pytest_cache .mypy_cache

@@ -1,0 +1,48 @@
+"""utm-toolkit: plan and simulate drone routes through cities for UAS Traffic Management.
+
+The public API, re-exported lazily so ``import utm_toolkit`` stays fast.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "UTMError": "errors",
+    "InputError": "errors",
+    "PlanningError": "errors",
+    "OccupancyGrid": "geometry.grid",
+    "load_map_stack": "geometry.occupancy",
+    "load_npy_grid": "geometry.occupancy",
+    "load_grid": "geometry.occupancy",
+    "save_map_stack": "geometry.occupancy",
+    "Problem": "planners.base",
+    "PlanResult": "planners.base",
+    "Option": "planners.base",
+    "BasePlanner": "planners.base",
+    "available_planners": "planners.registry:available",
+    "make_planner": "planners.registry",
+    "plan": "planners.run",
+    "paper_maps_dir": "paper",
+    "reproduce_paper": "paper",
+}
+
+
+def __getattr__(name: str) -> Any:
+    target = _EXPORTS.get(name)
+    if target is None:
+        raise AttributeError(f"module 'utm_toolkit' has no attribute {name!r}")
+    mod, _, attr = target.partition(":")
+    value = getattr(import_module(f".{mod}", __name__), attr or name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + list(_EXPORTS))
+
+
+__all__ = sorted(_EXPORTS)

@@ -1,0 +1,9 @@
+"""`utm` subcommands of the compare group (see cli.py). Handlers return the exit status."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Register this group's subcommands on the `utm` parser."""

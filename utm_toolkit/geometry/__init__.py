@@ -1,0 +1,1 @@
+"""utm_toolkit.geometry"""

@@ -1,0 +1,313 @@
+"""OccupancyGrid: stacked flight-level occupancy, world<->cell conversion, inflation, reduction.
+
+Arrays are indexed ``[level, iy, ix]`` with ``iy`` growing north (ROS nav_msgs convention).
+``origin`` is the world (x, y) of the lower-left corner of cell (iy=0, ix=0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError, PlanningError, ResourceError
+
+#: Memory the toolkit allows itself for one grid-derived allocation before refusing (bytes).
+MEMORY_LIMIT_BYTES = int(8e9)
+
+
+def check_allocation(n_bytes: float, what: str, limit: int = MEMORY_LIMIT_BYTES) -> None:
+    """Refuse an allocation estimated at ``n_bytes`` if it exceeds ``limit``.
+
+    Raises
+    ------
+    ResourceError
+        With the estimate in GB, so the user can choose a coarser resolution.
+    """
+    if n_bytes > limit:
+        raise ResourceError(
+            f"{what} needs about {n_bytes / 1e9:.1f} GB, more than the {limit / 1e9:.1f} GB "
+            "limit; use a coarser --resolution, --reduce K or smaller bounds"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class OccupancyGrid:
+    """A stack of 2D occupancy layers at flight levels.
+
+    Parameters
+    ----------
+    data
+        Boolean array ``[level, iy, ix]``, True = occupied (or restricted).
+    resolution
+        Cell size in metres (x and y).
+    origin
+        World (x, y) in metres of the lower-left corner of cell (0, 0).
+    levels
+        Altitude in metres of each level, strictly increasing.
+    source
+        Where the grid came from (file or description), for messages.
+    """
+
+    data: np.ndarray
+    resolution: float
+    origin: tuple[float, float]
+    levels: tuple[float, ...]
+    source: str = ""
+    #: Vertical band (m) each level's occupancy is known to cover, see :meth:`inflate`.
+    meta: dict[str, object] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        data = np.asarray(self.data)
+        if data.ndim == 2:
+            data = data[None]
+        if data.ndim != 3:
+            raise InputError(
+                f"{self.source or 'grid'}: occupancy data must be 3D [level, iy, ix], "
+                f"got shape {data.shape}"
+            )
+        if data.dtype != np.bool_:
+            data = data.astype(bool)
+        data = np.ascontiguousarray(data)
+        data.flags.writeable = False
+        object.__setattr__(self, "data", data)
+        res = float(self.resolution)
+        if not math.isfinite(res) or res <= 0:
+            raise InputError(f"{self.source or 'grid'}: resolution must be > 0 m, got {res}")
+        object.__setattr__(self, "resolution", res)
+        ox, oy = (float(v) for v in self.origin)
+        if not (math.isfinite(ox) and math.isfinite(oy)):
+            raise InputError(f"{self.source or 'grid'}: origin must be finite, got {self.origin}")
+        object.__setattr__(self, "origin", (ox, oy))
+        levels = tuple(float(v) for v in self.levels)
+        if len(levels) != data.shape[0]:
+            raise InputError(
+                f"{self.source or 'grid'}: {len(levels)} level altitudes for "
+                f"{data.shape[0]} layers"
+            )
+        if any(not math.isfinite(v) for v in levels) or any(
+            b <= a for a, b in zip(levels, levels[1:], strict=False)
+        ):
+            raise InputError(
+                f"{self.source or 'grid'}: level altitudes must be finite and strictly "
+                f"increasing, got {list(levels)}"
+            )
+        object.__setattr__(self, "levels", levels)
+
+    # ------------------------------------------------------------------ shape and frames
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(n_levels, ny, nx)``."""
+        s = self.data.shape
+        return (int(s[0]), int(s[1]), int(s[2]))
+
+    @property
+    def n_levels(self) -> int:
+        return self.shape[0]
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """World bounds ``(xmin, ymin, xmax, ymax)`` in metres."""
+        _, ny, nx = self.shape
+        ox, oy = self.origin
+        return (ox, oy, ox + nx * self.resolution, oy + ny * self.resolution)
+
+    def level_index(self, z: float, tol: float = 1e-6) -> int:
+        """Index of the level at altitude ``z`` (m), or -1 if no level is there."""
+        for i, h in enumerate(self.levels):
+            if abs(h - z) <= tol:
+                return i
+        return -1
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """Cell ``(iy, ix)`` containing world point (x, y); may be outside the grid."""
+        ix = math.floor((x - self.origin[0]) / self.resolution)
+        iy = math.floor((y - self.origin[1]) / self.resolution)
+        return iy, ix
+
+    def in_bounds(self, iy: int, ix: int) -> bool:
+        _, ny, nx = self.shape
+        return 0 <= iy < ny and 0 <= ix < nx
+
+    def cell_center(self, iy: int | np.ndarray, ix: int | np.ndarray) -> tuple:
+        """World (x, y) in metres of the centre of cell(s) ``(iy, ix)``."""
+        x = self.origin[0] + (np.asarray(ix) + 0.5) * self.resolution
+        y = self.origin[1] + (np.asarray(iy) + 0.5) * self.resolution
+        if np.ndim(x) == 0:
+            return float(x), float(y)
+        return x, y
+
+    def world_of(self, level: int, iy: int, ix: int) -> tuple[float, float, float]:
+        """World (x, y, z) of the centre of cell ``(level, iy, ix)``."""
+        x, y = self.cell_center(iy, ix)
+        return (float(x), float(y), self.levels[level])
+
+    def row_col_to_cell(self, row: int, col: int) -> tuple[int, int]:
+        """Paper/image indices (row from the top edge, column) -> ``(iy, ix)``."""
+        return self.shape[1] - 1 - row, col
+
+    def with_data(self, data: np.ndarray, **changes: object) -> OccupancyGrid:
+        """A copy with new data (and optionally other fields changed)."""
+        kw: dict[str, object] = dict(
+            resolution=self.resolution, origin=self.origin, levels=self.levels,
+            source=self.source, meta=dict(self.meta),
+        )
+        kw.update(changes)
+        return OccupancyGrid(data, **kw)  # type: ignore[arg-type]
+
+    def select_levels(self, indices: Sequence[int]) -> OccupancyGrid:
+        idx = list(indices)
+        return self.with_data(self.data[idx], levels=tuple(self.levels[i] for i in idx))
+
+    # ------------------------------------------------------------------ transforms
+    def reduce(self, k: int) -> OccupancyGrid:
+        """Group ``k x k`` cells into one (any occupied -> occupied).
+
+        A grid whose size is not a multiple of ``k`` is padded on its east and north edges
+        with occupied cells (so no route can use space that is not in the map); the padding
+        is recorded in ``meta['reduce_padding']``.
+        """
+        if not isinstance(k, int | np.integer) or k < 1:
+            raise InputError(f"reduction factor must be a positive integer, got {k!r}")
+        k = int(k)
+        if k == 1:
+            return self
+        nl, ny, nx = self.shape
+        py, px = (-ny) % k, (-nx) % k
+        data = self.data
+        if py or px:
+            data = np.pad(data, ((0, 0), (0, py), (0, px)), constant_values=True)
+        nyr, nxr = (ny + py) // k, (nx + px) // k
+        red = data.reshape(nl, nyr, k, nxr, k).any(axis=(2, 4))
+        meta = dict(self.meta)
+        meta["reduce_factor"] = k * int(self.meta.get("reduce_factor", 1))  # type: ignore[call-overload]
+        if py or px:
+            meta["reduce_padding"] = (py, px)
+        return OccupancyGrid(
+            red, self.resolution * k, self.origin, self.levels, self.source, meta
+        )
+
+    def inflate_paper(self, k: int) -> OccupancyGrid:
+        """The paper's inflation: every cell within a ``(2k+1)`` square of an occupied cell,
+        on its level and ``k // 10`` levels upward, becomes occupied.
+
+        This reproduces the paper's protocol; it guarantees nothing about Euclidean clearance.
+        """
+        if not isinstance(k, int | np.integer) or k < 0:
+            raise InputError(f"paper inflation must be a non-negative integer of cells, got {k!r}")
+        k = int(k)
+        if k == 0:
+            return self
+        from scipy.ndimage import maximum_filter
+
+        sq = maximum_filter(self.data, size=(1, 2 * k + 1, 2 * k + 1), mode="constant", cval=0)
+        out = sq.copy()
+        up = k // 10
+        for d in range(1, up + 1):
+            out[d:] |= sq[:-d]
+        meta = dict(self.meta)
+        meta["paper_inflation_cells"] = k
+        return self.with_data(out, meta=meta)
+
+    def clearance_mask(
+        self, reach_lo_m: float, reach_hi_m: float, margin_m: float,
+        segment_slack_m: float | None = None,
+    ) -> np.ndarray:
+        """Cells (2D ``[iy, ix]``) whose vertical reach may come closer than the margin to an
+        obstacle.
+
+        Each occupied cell ``(L, iy, ix)`` stands for an obstacle somewhere inside its closed
+        square and inside the open altitude band ``(levels[L-1], levels[L+1])`` (unbounded
+        below level 0 and above the top level): that is all a stack of 2D maps says. A cell
+        is blocked when the 3D distance between the vertical segment ``[reach_lo_m,
+        reach_hi_m]`` above its centre and such an obstacle box is below ``margin_m +
+        segment_slack_m``.
+
+        Why the slack: any point of a move between two unblocked cell centres, or of the hop
+        from a point inside a cell to its centre, lies within ``segment_slack_m`` (half a
+        horizontal diagonal by default, ``resolution / sqrt(2)``) of an endpoint
+        horizontally, and within the endpoints' reach vertically; the triangle inequality
+        then keeps it at least ``margin_m`` from every obstacle.
+        """
+        m = float(margin_m)
+        if not math.isfinite(m) or m < 0:
+            raise InputError(f"margin must be a finite number of metres >= 0, got {margin_m!r}")
+        slack = self.resolution / math.sqrt(2.0) if segment_slack_m is None else segment_slack_m
+        R = m + float(slack)
+        nl = self.n_levels
+        lv = self.levels
+        acc = np.zeros(self.shape[1:], dtype=bool)
+        for Lp in range(nl):
+            layer = self.data[Lp]
+            if not layer.any():
+                continue
+            olo = lv[Lp - 1] if Lp > 0 else -math.inf
+            ohi = lv[Lp + 1] if Lp + 1 < nl else math.inf
+            gap = max(0.0, olo - reach_hi_m, reach_lo_m - ohi)
+            if gap >= R:
+                continue
+            r = math.sqrt(R * R - gap * gap)
+            acc |= _dilate_squares(layer, r / self.resolution)
+        return acc
+
+    def inflate(self, margin_m: float, *, segment_slack_m: float | None = None) -> OccupancyGrid:
+        """Restrict every cell whose centre may lie closer than ``margin_m`` (+ slack) to an
+        obstacle, by true 3D Euclidean distance (a disc horizontally; obstacles on other
+        levels count with their vertical gap). See :meth:`clearance_mask`."""
+        out = np.stack([
+            self.clearance_mask(h, h, margin_m, segment_slack_m) for h in self.levels
+        ])
+        meta = dict(self.meta)
+        meta["margin_m"] = float(margin_m)
+        return self.with_data(out, meta=meta)
+
+    # ------------------------------------------------------------------ queries
+    def nearest_free_distance(self, level: int, iy: int, ix: int) -> float:
+        """Distance in metres from the centre of a cell to the nearest free cell centre on
+        its level (``inf`` if the level has none)."""
+        from scipy.ndimage import distance_transform_edt
+
+        layer = self.data[level]
+        if not layer.any():
+            return 0.0
+        if layer.all():
+            return math.inf
+        d = distance_transform_edt(layer)
+        return float(d[iy, ix]) * self.resolution
+
+    def locate(self, point: Sequence[float], what: str) -> tuple[int, int]:
+        """Cell ``(iy, ix)`` of a world point, or a :class:`PlanningError` naming ``what``."""
+        x, y = float(point[0]), float(point[1])
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(float(point[2]))):
+            raise PlanningError(f"{what} {tuple(point)} has a non-finite coordinate")
+        iy, ix = self.cell_of(x, y)
+        if not self.in_bounds(iy, ix):
+            xmin, ymin, xmax, ymax = self.extent
+            raise PlanningError(
+                f"{what} ({x:g}, {y:g}) is outside the grid, which covers "
+                f"x in [{xmin:g}, {xmax:g}) and y in [{ymin:g}, {ymax:g}) m"
+            )
+        return iy, ix
+
+
+def _dilate_squares(mask: np.ndarray, r_cells: float) -> np.ndarray:
+    """Cells whose centre lies strictly within ``r_cells`` of the closed square of an
+    occupied cell of ``mask`` (distances in cell units)."""
+    if r_cells <= 0:
+        return mask.copy()
+    n = int(math.ceil(r_cells + 0.5))
+    d = np.arange(-n, n + 1, dtype=float)
+    ex = np.maximum(np.abs(d) - 0.5, 0.0)
+    kern = (ex[:, None] ** 2 + ex[None, :] ** 2) < r_cells * r_cells
+    if not mask.any():
+        return np.zeros_like(mask)
+    if kern.size <= 49 * 49:
+        from scipy.ndimage import binary_dilation
+
+        return binary_dilation(mask, structure=kern)
+    from scipy.signal import fftconvolve
+
+    conv = fftconvolve(mask.astype(np.float32), kern.astype(np.float32), mode="same")
+    return conv > 0.5
