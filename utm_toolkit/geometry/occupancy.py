@@ -1,0 +1,405 @@
+"""ROS map_server maps (YAML + PGM), map stacks, and ``.npy`` occupancy arrays.
+
+A directory of map_server maps is a stack of flight levels; each level's altitude comes from
+a ``levels:`` list in an optional ``levels.yaml`` or from the number in the file name
+(``map55.yaml`` -> 55 m). PGM row 0 is the image's top (north) edge, so loaders flip it to
+``[iy, ix]`` with ``iy`` growing north; the YAML ``origin`` is the lower-left pixel's corner.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import MapFormatError
+from .grid import OccupancyGrid, check_allocation
+
+_REQUIRED = ("image", "resolution", "origin", "occupied_thresh", "free_thresh")
+
+
+@dataclass(frozen=True)
+class MapInfo:
+    """One map_server YAML, validated."""
+
+    path: Path
+    image: Path
+    resolution: float
+    origin: tuple[float, float, float]
+    negate: bool
+    occupied_thresh: float
+    free_thresh: float
+    mode: str
+
+
+def _yaml_load(path: Path) -> Any:
+    import yaml
+
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise MapFormatError(f"{path}: map file not found") from None
+    except OSError as exc:
+        raise MapFormatError(f"{path}: cannot read map file ({exc.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise MapFormatError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+
+
+def _num(path: Path, doc: dict[str, Any], key: str) -> float:
+    v = doc[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise MapFormatError(f"{path}: field {key!r} must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise MapFormatError(f"{path}: field {key!r} must be finite, got {v}")
+    return v
+
+
+def read_map_yaml(path: str | os.PathLike[str]) -> MapInfo:
+    """Read and validate a map_server YAML file."""
+    p = Path(path)
+    doc = _yaml_load(p)
+    if not isinstance(doc, dict):
+        raise MapFormatError(f"{p}: expected a YAML mapping with {', '.join(_REQUIRED)}")
+    missing = [k for k in _REQUIRED if k not in doc]
+    if missing:
+        raise MapFormatError(f"{p}: missing field {missing[0]!r} (a map_server YAML needs "
+                             f"{', '.join(_REQUIRED)})")
+    if not isinstance(doc["image"], str) or not doc["image"]:
+        raise MapFormatError(f"{p}: field 'image' must be a file name, got {doc['image']!r}")
+    res = _num(p, doc, "resolution")
+    if res <= 0:
+        raise MapFormatError(f"{p}: field 'resolution' must be > 0 m/pixel, got {res}")
+    origin = doc["origin"]
+    if (not isinstance(origin, list | tuple) or len(origin) not in (2, 3)
+            or any(isinstance(v, bool) or not isinstance(v, int | float) for v in origin)):
+        raise MapFormatError(f"{p}: field 'origin' must be [x, y, yaw] numbers, got {origin!r}")
+    o = [float(v) for v in origin] + [0.0] * (3 - len(origin))
+    if not all(math.isfinite(v) for v in o):
+        raise MapFormatError(f"{p}: field 'origin' must be finite, got {origin!r}")
+    if abs(o[2]) > 1e-9:
+        raise MapFormatError(f"{p}: field 'origin' yaw {o[2]} is not supported (expected 0)")
+    occ = _num(p, doc, "occupied_thresh")
+    free = _num(p, doc, "free_thresh")
+    if not (0 <= free <= occ <= 1):
+        raise MapFormatError(f"{p}: thresholds must satisfy 0 <= free_thresh ({free}) <= "
+                             f"occupied_thresh ({occ}) <= 1")
+    negate = doc.get("negate", 0)
+    if isinstance(negate, bool):
+        negate = int(negate)
+    if negate not in (0, 1):
+        raise MapFormatError(f"{p}: field 'negate' must be 0 or 1, got {negate!r}")
+    mode = doc.get("mode", "trinary")
+    if mode not in ("trinary", "scale", "raw"):
+        raise MapFormatError(f"{p}: field 'mode' must be trinary, scale or raw, got {mode!r}")
+    image = Path(doc["image"])
+    if not image.is_absolute():
+        image = p.parent / image
+    return MapInfo(p, image, res, (o[0], o[1], o[2]), bool(negate), occ, free, str(mode))
+
+
+def _tokens(buf: bytes, pos: int, n: int, path: Path) -> tuple[list[bytes], int]:
+    """Read ``n`` whitespace-separated header tokens, skipping ``#`` comments."""
+    out: list[bytes] = []
+    L = len(buf)
+    while len(out) < n:
+        while pos < L and buf[pos:pos + 1].isspace():
+            pos += 1
+        if pos < L and buf[pos:pos + 1] == b"#":
+            while pos < L and buf[pos:pos + 1] not in (b"\n", b"\r"):
+                pos += 1
+            continue
+        start = pos
+        while pos < L and not buf[pos:pos + 1].isspace() and buf[pos:pos + 1] != b"#":
+            pos += 1
+        if start == pos:
+            raise MapFormatError(f"{path}: PGM header is truncated")
+        out.append(buf[start:pos])
+    return out, pos
+
+
+def read_pgm(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
+    """Read a binary (P5) or ASCII (P2) PGM, 8- or 16-bit.
+
+    Returns
+    -------
+    (pixels, maxval)
+        ``pixels`` as stored (row 0 = top edge), uint16 array.
+    """
+    p = Path(path)
+    try:
+        buf = p.read_bytes()
+    except FileNotFoundError:
+        raise MapFormatError(f"{p}: map image not found") from None
+    except OSError as exc:
+        raise MapFormatError(f"{p}: cannot read map image ({exc.strerror})") from None
+    magic = buf[:2]
+    if magic not in (b"P5", b"P2"):
+        raise MapFormatError(f"{p}: bad PGM magic number {magic!r}; expected P5 or P2")
+    (w_s, h_s, m_s), pos = _tokens(buf, 2, 3, p)
+    try:
+        w, h, maxval = int(w_s), int(h_s), int(m_s)
+    except ValueError:
+        raise MapFormatError(f"{p}: PGM header has a non-integer width, height or maxval") from None
+    if w <= 0 or h <= 0:
+        raise MapFormatError(f"{p}: PGM size {w}x{h} must be positive")
+    if not (0 < maxval <= 65535):
+        raise MapFormatError(f"{p}: PGM maxval {maxval} must be in 1..65535")
+    check_allocation(w * h * 2.0, f"{p}: a {w}x{h} image")
+    if magic == b"P5":
+        pos += 1  # exactly one whitespace byte after maxval
+        bpp = 2 if maxval > 255 else 1
+        need = w * h * bpp
+        data = buf[pos:pos + need]
+        if len(data) < need:
+            raise MapFormatError(
+                f"{p}: PGM pixel data truncated: {len(data)} of {need} bytes for {w}x{h}")
+        dt = np.dtype(">u2") if bpp == 2 else np.dtype(np.uint8)
+        arr = np.frombuffer(data, dtype=dt).reshape(h, w).astype(np.uint16)
+    else:
+        body = re.sub(rb"#[^\n]*", b"", buf[pos:]).split()
+        if len(body) < w * h:
+            raise MapFormatError(
+                f"{p}: PGM pixel data truncated: {len(body)} of {w * h} values for {w}x{h}")
+        try:
+            arr = np.array([int(t) for t in body[: w * h]], dtype=np.int64).reshape(h, w)
+        except ValueError:
+            raise MapFormatError(f"{p}: ASCII PGM has a non-integer pixel value") from None
+        arr = arr.astype(np.uint16)
+    if int(arr.max(initial=0)) > maxval:
+        raise MapFormatError(f"{p}: a pixel value exceeds the PGM maxval {maxval}")
+    return arr, maxval
+
+
+def write_pgm(path: str | os.PathLike[str], pixels: np.ndarray, maxval: int = 255,
+              comment: str = "CREATOR: utm-toolkit") -> None:
+    """Write a binary P5 PGM (16-bit big-endian when ``maxval > 255``)."""
+    px = np.asarray(pixels)
+    h, w = px.shape
+    header = f"P5\n# {comment}\n{w} {h}\n{maxval}\n".encode()
+    body = px.astype(">u2" if maxval > 255 else np.uint8).tobytes()
+    Path(path).write_bytes(header + body)
+
+
+def occupancy_from_pixels(pixels: np.ndarray, maxval: int, info: MapInfo) -> np.ndarray:
+    """map_server's rule: p = (maxval - v) / maxval (v / maxval when negated);
+    occupied when p > occupied_thresh. Unknown (between the thresholds) counts as occupied,
+    since no route may use space the map does not know to be free."""
+    v = pixels.astype(np.float64)
+    p = v / maxval if info.negate else (maxval - v) / maxval
+    if info.mode == "trinary":
+        return ~(p < info.free_thresh)
+    return p > info.free_thresh
+
+
+def load_map(path: str | os.PathLike[str]) -> tuple[np.ndarray, MapInfo]:
+    """One map_server map: boolean occupancy ``[iy, ix]`` (iy north) and its YAML info."""
+    info = read_map_yaml(path)
+    pixels, maxval = read_pgm(info.image)
+    occ = occupancy_from_pixels(pixels, maxval, info)
+    return occ[::-1].copy(), info
+
+
+_NUM = re.compile(r"(-?\d+(?:\.\d+)?)")
+
+
+def _altitude_from_name(path: Path) -> float:
+    m = _NUM.findall(path.stem)
+    if not m:
+        raise MapFormatError(
+            f"{path}: no altitude in the file name (expected e.g. map55.yaml) and no "
+            f"levels.yaml beside it")
+    return float(m[-1])
+
+
+def load_map_stack(directory: str | os.PathLike[str]) -> OccupancyGrid:
+    """A directory of map_server maps as an OccupancyGrid, one level per map.
+
+    Level altitudes come from ``levels.yaml`` (``levels: [55, 65, ...]`` matching the maps
+    sorted by altitude in the name, or a mapping ``{map55.yaml: 55, ...}``) or from the
+    number in each file name.
+    """
+    d = Path(directory)
+    if not d.is_dir():
+        raise MapFormatError(f"{d}: not a directory of map_server maps")
+    yamls = sorted(p for p in d.glob("*.yaml") if p.name != "levels.yaml")
+    yamls += sorted(p for p in d.glob("*.yml") if p.name != "levels.yml")
+    if not yamls:
+        raise MapFormatError(f"{d}: no map YAML files found")
+    levels_file = d / "levels.yaml"
+    alts: dict[Path, float] = {}
+    if levels_file.exists():
+        doc = _yaml_load(levels_file)
+        lv = doc.get("levels") if isinstance(doc, dict) else None
+        if isinstance(lv, dict):
+            for k, v in lv.items():
+                alts[d / str(k)] = float(v)
+            missing = [p.name for p in yamls if p not in alts]
+            if missing:
+                raise MapFormatError(f"{levels_file}: no altitude for {missing[0]}")
+        elif isinstance(lv, list):
+            if len(lv) != len(yamls) or any(
+                isinstance(v, bool) or not isinstance(v, int | float) for v in lv
+            ):
+                raise MapFormatError(
+                    f"{levels_file}: 'levels' must list {len(yamls)} numbers (one per map)")
+            ordered = sorted(yamls, key=_altitude_from_name)
+            alts = {p: float(v) for p, v in zip(ordered, lv, strict=True)}
+        else:
+            raise MapFormatError(f"{levels_file}: expected a 'levels:' list or mapping")
+    else:
+        alts = {p: _altitude_from_name(p) for p in yamls}
+    order = sorted(yamls, key=lambda p: alts[p])
+    layers = []
+    first: MapInfo | None = None
+    for p in order:
+        occ, info = load_map(p)
+        if first is None:
+            first = info
+        else:
+            if occ.shape != layers[0].shape:
+                raise MapFormatError(
+                    f"{p}: map size {occ.shape[1]}x{occ.shape[0]} differs from "
+                    f"{first.path.name}'s {layers[0].shape[1]}x{layers[0].shape[0]}")
+            if abs(info.resolution - first.resolution) > 1e-9 or any(
+                abs(a - b) > 1e-9 for a, b in zip(info.origin, first.origin, strict=True)
+            ):
+                raise MapFormatError(
+                    f"{p}: resolution/origin differ from {first.path.name}'s")
+        layers.append(occ)
+    assert first is not None
+    levels = [alts[p] for p in order]
+    if len(set(levels)) != len(levels):
+        raise MapFormatError(f"{d}: two maps have the same altitude {levels}")
+    return OccupancyGrid(np.stack(layers), first.resolution, first.origin[:2], tuple(levels),
+                         source=str(d))
+
+
+def save_map_stack(grid: OccupancyGrid, directory: str | os.PathLike[str],
+                   prefix: str = "map") -> list[Path]:
+    """Write each level as ``<prefix><altitude>.yaml``/``.pgm`` (map_server, 0 = occupied,
+    254 = free, like map_saver)."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    out = []
+    for L, h in enumerate(grid.levels):
+        tag = f"{h:g}".replace("-", "m")
+        pgm = d / f"{prefix}{tag}.pgm"
+        yml = d / f"{prefix}{tag}.yaml"
+        pixels = np.where(grid.data[L][::-1], 0, 254).astype(np.uint8)
+        write_pgm(pgm, pixels, 255, "CREATOR: utm-toolkit map_saver 1.000 m/pix")
+        ox, oy = grid.origin
+        yml.write_text(
+            f"image: {pgm.name}\nresolution: {grid.resolution:.6f}\n"
+            f"origin: [{ox:.6f}, {oy:.6f}, 0.000000]\nnegate: 0\n"
+            f"occupied_thresh: 0.65\nfree_thresh: 0.196\n\n")
+        out.append(yml)
+    return out
+
+
+def parse_levels(spec: str | Sequence[float]) -> tuple[float, ...]:
+    """``"55:115:10"`` (inclusive) or ``"55,65,75"`` or a sequence -> level altitudes (m)."""
+    if not isinstance(spec, str):
+        return tuple(float(v) for v in spec)
+    s = spec.strip()
+    try:
+        if ":" in s:
+            parts = [float(v) for v in s.split(":")]
+            if len(parts) != 3 or parts[2] <= 0 or parts[1] < parts[0]:
+                raise ValueError
+            lo, hi, step = parts
+            n = int(math.floor((hi - lo) / step + 1e-9)) + 1
+            return tuple(lo + i * step for i in range(n))
+        vals = tuple(float(v) for v in s.split(","))
+    except ValueError:
+        raise MapFormatError(
+            f"levels {spec!r}: expected START:STOP:STEP (e.g. 55:115:10) or a list "
+            f"(e.g. 55,65,75) in metres") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise MapFormatError(f"levels {spec!r}: altitudes must be finite")
+    return vals
+
+
+def load_npy_grid(path: str | os.PathLike[str], resolution: float | None = None,
+                  origin: Sequence[float] | None = None,
+                  levels: str | Sequence[float] | None = None) -> OccupancyGrid:
+    """A boolean ``.npy`` array ``[level, iy, ix]`` (True = occupied).
+
+    Resolution, origin and levels come from the arguments or from a sidecar YAML of the
+    same name (``grid.npy`` -> ``grid.yaml`` with ``resolution``, ``origin``, ``levels``).
+    """
+    p = Path(path)
+    if not p.exists():
+        raise MapFormatError(f"{p}: file not found")
+    side = p.with_suffix(".yaml")
+    meta: dict[str, Any] = {}
+    if side.exists():
+        doc = _yaml_load(side)
+        if not isinstance(doc, dict):
+            raise MapFormatError(f"{side}: expected a mapping with resolution, origin, levels")
+        meta = doc
+    res = resolution if resolution is not None else meta.get("resolution")
+    org = origin if origin is not None else meta.get("origin")
+    lv = levels if levels is not None else meta.get("levels")
+    src = f"{p} (or its sidecar {side.name})"
+    if res is None:
+        raise MapFormatError(f"{src}: resolution missing; give --resolution M")
+    if org is None:
+        raise MapFormatError(f"{src}: origin missing; give --origin X,Y")
+    if lv is None:
+        raise MapFormatError(f"{src}: level altitudes missing; give --levels 55:115:10")
+    try:
+        res_f = float(res)
+        org_t = tuple(float(v) for v in (org.split(",") if isinstance(org, str) else org))[:2]
+    except (TypeError, ValueError):
+        raise MapFormatError(f"{src}: resolution/origin must be numbers") from None
+    if len(org_t) != 2:
+        raise MapFormatError(f"{src}: origin must be X,Y")
+    lv_t = parse_levels(lv if isinstance(lv, str) else [float(v) for v in lv])
+    try:
+        with open(p, "rb") as fh:
+            version = np.lib.format.read_magic(fh)
+            shape, _, dtype = np.lib.format._read_array_header(fh, version)  # type: ignore[attr-defined]
+    except (ValueError, OSError) as exc:
+        raise MapFormatError(f"{p}: not a readable .npy file ({exc})") from None
+    check_allocation(float(np.prod(shape)) * max(dtype.itemsize, 1), f"{p}: array {shape}")
+    arr = np.load(p, allow_pickle=False)
+    if arr.ndim == 2:
+        arr = arr[None]
+    if arr.ndim != 3:
+        raise MapFormatError(f"{p}: expected a 3D array [level, iy, ix], got shape {arr.shape}")
+    if arr.dtype != np.bool_:
+        if not np.issubdtype(arr.dtype, np.number) or not np.isin(arr, (0, 1)).all():
+            raise MapFormatError(f"{p}: expected a boolean array (True = occupied), got "
+                                 f"{arr.dtype} with values other than 0/1")
+        arr = arr.astype(bool)
+    if len(lv_t) != arr.shape[0]:
+        raise MapFormatError(f"{p}: {len(lv_t)} level altitudes for {arr.shape[0]} levels")
+    return OccupancyGrid(arr, res_f, (org_t[0], org_t[1]), lv_t, source=str(p))
+
+
+def load_grid(src: str | os.PathLike[str], *, resolution: float | None = None,
+              origin: Sequence[float] | None = None,
+              levels: str | Sequence[float] | None = None) -> OccupancyGrid:
+    """Load an OccupancyGrid from a map directory, a single map YAML, or a ``.npy`` file."""
+    p = Path(src)
+    if p.is_dir():
+        return load_map_stack(p)
+    if p.suffix == ".npy":
+        return load_npy_grid(p, resolution, origin, levels)
+    if p.suffix in (".yaml", ".yml"):
+        occ, info = load_map(p)
+        lv = parse_levels(levels) if levels is not None else (_altitude_from_name(p),)
+        return OccupancyGrid(occ[None], info.resolution, info.origin[:2], lv, source=str(p))
+    if not p.exists():
+        raise MapFormatError(f"{p}: no such file or directory")
+    raise MapFormatError(f"{p}: unsupported grid source (expected a map directory, a map "
+                         f".yaml or a .npy array)")
