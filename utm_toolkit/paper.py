@@ -1,0 +1,322 @@
+"""The paper's protocol and tables (``utm reproduce-paper``).
+
+Protocol (DESIGN.md): maps map55..map115, safety distance 5 cells inflated in x and y (and
+5 // 10 = 0 levels upward), 5x5 block reduction to 7x40x40, cells of 5 m, levels 10 m apart.
+2D: every level separately, cost = min over levels of (route + 2 x altitude). 3D: start and
+goal on level 0 (55 m), cost + 2 x 55. Goals are the paper's (row from the top, column) on the
+reduced grid; start (0, 0). The unreduced run uses 1 m cells and goal (5a+2, 5b+2).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+PAPER_GOALS: tuple[tuple[int, int], ...] = (
+    (0, 10), (0, 30), (10, 30), (20, 10), (20, 20), (20, 30),
+    (30, 10), (30, 30), (30, 39), (39, 10), (39, 30), (39, 39),
+)
+SAFETY_CELLS = 5
+REDUCE = 5
+SETTINGS = ("2d", "3d", "2d_original")
+HEURISTICS = ("euclidean", "manhattan", "octile")
+
+
+def paper_data_dir() -> Path:
+    """The paper's data shipped inside the package (MIT, see LICENSE-data.txt)."""
+    return Path(str(resources.files("utm_toolkit") / "data" / "paper"))
+
+
+def paper_maps_dir() -> Path:
+    """Directory of the paper's seven map_server maps (map55..map115)."""
+    return paper_data_dir() / "maps"
+
+
+def paper_world_path() -> Path:
+    """The paper's Gazebo world, city2.world."""
+    return paper_data_dir() / "worlds" / "city2.world"
+
+
+@dataclass(frozen=True)
+class PaperRow:
+    """One query of the paper's tables, ours beside the published value."""
+
+    goal: tuple[int, int]
+    setting: str
+    heuristic: str
+    length_m: float
+    time_ms: float
+    expansions: int
+    published_length_m: float | None
+    published_time_ms: float | None
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["goal"] = list(self.goal)
+        return d
+
+
+def published_results(path: str | Path | None = None) -> dict[tuple[str, str], dict]:
+    """Parse the paper's runtime_results.txt: {(setting, heuristic): {goal: (cost, ms)}}."""
+    p = Path(path) if path else paper_data_dir() / "runtime_results.txt"
+    out: dict[tuple[str, str], dict] = {}
+    key: tuple[str, str] | None = None
+    heads = {
+        "2D ALGORITHM WITH EUCLIDEAN": ("2d", "euclidean"),
+        "2D ALGORITHM WITH MANHATTAN": ("2d", "manhattan"),
+        "3D ALGORITHM WITH EUCLIDEAN": ("3d", "euclidean"),
+        "3D ALGORITHM WITH MANHATTAN": ("3d", "manhattan"),
+        "2D ALGORITHM WITHOUT MAP REDUCTION": ("2d_original", "euclidean"),
+    }
+    num = r"([-+0-9.eE]+)"
+    pat = re.compile(r"\(([\d, ]+)\):?\s.*?cost:\s*" + num + r".*?time:\s*" + num)
+    for line in p.read_text().splitlines():
+        for h, k in heads.items():
+            if line.startswith(h):
+                key = k
+                out[key] = {}
+        m = pat.search(line)
+        if m and key is not None:
+            idx = tuple(int(v) for v in m.group(1).split(","))
+            goal = (idx[-2], idx[-1])
+            out[key][goal] = (float(m.group(2)), float(m.group(3)) * 1e3)
+        if line.startswith("Route Length LaTeX"):
+            key = None
+    return out
+
+
+def parse_goals(spec: str) -> tuple[tuple[int, int], ...]:
+    """``"a,b;a,b"`` -> goals (row from the top, column) on the reduced 40x40 grid."""
+    goals = []
+    for part in spec.split(";"):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            a, b = (int(v) for v in part.split(","))
+        except ValueError:
+            raise InputError(f"goal {part!r}: expected ROW,COLUMN integers, e.g. 20,30") from None
+        if not (0 <= a < 40 and 0 <= b < 40):
+            raise InputError(f"goal {part!r}: row and column must be in 0..39 (the 40x40 grid)")
+        goals.append((a, b))
+    if not goals:
+        raise InputError(f"goals {spec!r}: expected at least one ROW,COLUMN pair")
+    return tuple(goals)
+
+
+def _median_time(planner: Any, problem: Any, repeats: int) -> tuple[Any, float]:
+    res = planner.plan(problem)
+    times = [res.time_ms]
+    for _ in range(repeats - 1):
+        times.append(planner.plan(problem).time_ms)
+    return res, float(np.median(times))
+
+
+def reproduce_paper(maps_dir: str | Path | None = None,
+                    goals: Sequence[tuple[int, int]] = PAPER_GOALS,
+                    heuristics: Sequence[str] = HEURISTICS, repeats: int = 5) -> list[PaperRow]:
+    """Run the paper's protocol; one row per goal, setting and heuristic.
+
+    ``time_ms`` is the median search time over ``repeats`` runs (compilation excluded).
+    """
+    from .geometry.occupancy import load_map_stack
+    from .planners._astar_core import warm_up
+    from .planners.astar_grid import AStar2D, AStar3D
+    from .planners.base import Problem
+
+    grid = load_map_stack(maps_dir or paper_maps_dir())
+    if grid.shape[1] % REDUCE or grid.shape[2] % REDUCE:
+        raise InputError(f"{grid.source}: the paper's maps are 200x200; got "
+                         f"{grid.shape[2]}x{grid.shape[1]}")
+    warm_up()
+    pub = published_results()
+    ox, oy = grid.origin
+    top = oy + grid.shape[1] * grid.resolution
+    rows: list[PaperRow] = []
+
+    def centre(row: int, col: int, cell: float) -> tuple[float, float, float]:
+        return (ox + (col + 0.5) * cell, top - (row + 0.5) * cell, 0.0)
+
+    cell_r = grid.resolution * REDUCE
+    for setting in SETTINGS:
+        for h in heuristics:
+            if setting == "2d_original" and h != "euclidean" and h != "octile":
+                continue
+            if setting == "3d":
+                planner: Any = AStar3D(heuristic=h, paper_inflation=SAFETY_CELLS, reduce=REDUCE)
+            elif setting == "2d":
+                planner = AStar2D(heuristic=h, paper_inflation=SAFETY_CELLS, reduce=REDUCE)
+            else:
+                planner = AStar2D(heuristic=h, paper_inflation=SAFETY_CELLS)
+            table = pub.get((setting, h), {})
+            for a, b in goals:
+                if setting == "2d_original":
+                    start = centre(0, 0, grid.resolution)
+                    goal = centre(REDUCE * a + 2, REDUCE * b + 2, grid.resolution)
+                else:
+                    start = centre(0, 0, cell_r)
+                    goal = centre(a, b, cell_r)
+                res, ms = _median_time(planner, Problem(start, goal, grid=grid), repeats)
+                p = table.get((a, b))
+                rows.append(PaperRow((a, b), setting, h, res.length_m if res.solved else math.inf,
+                                     ms, int(res.expansions or 0),
+                                     p[0] if p else None, p[1] if p else None))
+    return rows
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One of the paper's comparisons, as a paired Wilcoxon signed-rank test on our data."""
+
+    name: str
+    quantity: str
+    a: str
+    b: str
+    ratio_ours: float
+    ratio_paper: float | None
+    p_value: float | None
+    n: int
+
+
+def _series(rows: Sequence[PaperRow], setting: str, h: str, field: str,
+            published: bool = False) -> dict[tuple[int, int], float]:
+    out = {}
+    for r in rows:
+        if r.setting == setting and r.heuristic == h:
+            v = getattr(r, ("published_" + field) if published else field)
+            if v is not None:
+                out[r.goal] = float(v)
+    return out
+
+
+def comparisons(rows: Sequence[PaperRow]) -> list[Comparison]:
+    """The paper's comparisons: ratios of totals (ours and the paper's, in %) and Wilcoxon
+    signed-rank p-values on our paired values (None where all differences are zero)."""
+    from scipy.stats import wilcoxon
+
+    specs = [
+        ("2D: euclidean vs manhattan", "time_ms", ("2d", "euclidean"), ("2d", "manhattan")),
+        ("3D: euclidean vs manhattan", "time_ms", ("3d", "euclidean"), ("3d", "manhattan")),
+        ("3D: manhattan vs euclidean", "length_m", ("3d", "manhattan"), ("3d", "euclidean")),
+        ("2D vs 3D (euclidean)", "length_m", ("2d", "euclidean"), ("3d", "euclidean")),
+        ("original vs reduced 2D map", "time_ms", ("2d_original", "euclidean"),
+         ("2d", "euclidean")),
+        ("reduced vs original 2D map", "length_m", ("2d", "euclidean"),
+         ("2d_original", "euclidean")),
+    ]
+    out = []
+    for name, q, sa, sb in specs:
+        A, B = _series(rows, *sa, q), _series(rows, *sb, q)
+        keys = sorted(set(A) & set(B))
+        if not keys:
+            continue
+        x = np.array([A[k] for k in keys])
+        y = np.array([B[k] for k in keys])
+        ratio = float(x.sum() / y.sum() * 100.0)
+        PA, PB = _series(rows, *sa, q, True), _series(rows, *sb, q, True)
+        pk = sorted(set(PA) & set(PB))
+        rp = float(sum(PA[k] for k in pk) / sum(PB[k] for k in pk) * 100.0) if pk else None
+        d = x - y
+        p: float | None = None
+        if np.any(np.abs(d) > 1e-9) and len(keys) >= 2:
+            p = float(wilcoxon(x, y).pvalue)
+        out.append(Comparison(name, q, f"{sa[0]}/{sa[1]}", f"{sb[0]}/{sb[1]}", ratio, rp, p,
+                              len(keys)))
+    return out
+
+
+def format_tables(rows: Sequence[PaperRow]) -> str:
+    """The paper's tables with our values beside the published ones."""
+    lines: list[str] = []
+    labels = {"2d": "2D, reduced 40x40 grid (5 m cells)", "3d": "3D, reduced 7x40x40 grid",
+              "2d_original": "2D, original 200x200 grid (1 m cells)"}
+    for setting in SETTINGS:
+        hs = sorted({r.heuristic for r in rows if r.setting == setting},
+                    key=lambda h: HEURISTICS.index(h) if h in HEURISTICS else 9)
+        if not hs:
+            continue
+        lines.append(f"== {labels[setting]} ==")
+        head = f"{'goal':>9}"
+        for h in hs:
+            head += f" | {h[:9]:>9} len  paper len   ms ours  ms paper  speed-up"
+        lines.append(head)
+        goals = [r.goal for r in rows if r.setting == setting and r.heuristic == hs[0]]
+        for gl in goals:
+            line = f"{str(gl):>9}"
+            for h in hs:
+                r = next(x for x in rows if x.setting == setting and x.heuristic == h
+                         and x.goal == gl)
+                pl = f"{r.published_length_m:9.2f}" if r.published_length_m is not None else " " * 9
+                pt = f"{r.published_time_ms:9.2f}" if r.published_time_ms is not None else " " * 9
+                su = (f"{r.published_time_ms / r.time_ms:8.0f}x"
+                      if r.published_time_ms and r.time_ms > 0 else " " * 9)
+                mark = ""
+                if r.published_length_m is not None:
+                    mark = "=" if abs(r.length_m - r.published_length_m) < 1e-6 else "*"
+                line += f" | {r.length_m:12.2f}{mark} {pl} {r.time_ms:9.3f} {pt} {su}"
+            lines.append(line)
+        lines.append("")
+    lines.append("'=' equals the published cost to 1e-6 m; '*' differs (the paper's inadmissible "
+                 "manhattan search depends on its tie-breaking).")
+    lines.append("")
+    lines.append("== comparisons (ratio of totals, %; Wilcoxon signed-rank on our values) ==")
+    for c in comparisons(rows):
+        rp = f"{c.ratio_paper:8.2f}" if c.ratio_paper is not None else "       -"
+        p = f"{c.p_value:.3g}" if c.p_value is not None else "n/a (identical)"
+        lines.append(f"{c.name:<30} {c.quantity:<9} ours {c.ratio_ours:8.2f}  paper {rp}  "
+                     f"p = {p}  (n = {c.n})")
+    return "\n".join(lines)
+
+
+def write_figures(rows: Sequence[PaperRow], out_dir: str | Path) -> list[Path]:
+    """The paper's three figures (time vs route length scatter) as PNG files."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    figs = [
+        ("fig_2d_heuristics.png", "2D: euclidean vs manhattan",
+         [("2d", "euclidean"), ("2d", "manhattan"), ("2d", "octile")]),
+        ("fig_3d_heuristics.png", "3D: euclidean vs manhattan",
+         [("3d", "euclidean"), ("3d", "manhattan"), ("3d", "octile")]),
+        ("fig_reduction.png", "2D: reduced vs original map",
+         [("2d", "euclidean"), ("2d_original", "euclidean")]),
+    ]
+    paths = []
+    for fname, title, series in figs:
+        fig, ax = plt.subplots(figsize=(6, 4.5), dpi=110)
+        for setting, h in series:
+            pts = [(r.length_m, r.time_ms) for r in rows if r.setting == setting
+                   and r.heuristic == h and math.isfinite(r.length_m)]
+            if pts:
+                xs, ys = zip(*pts, strict=True)
+                ax.scatter(xs, ys, label=f"{setting} {h} (ours)", s=22)
+            pub = [(r.published_length_m, r.published_time_ms) for r in rows
+                   if r.setting == setting and r.heuristic == h and r.published_time_ms]
+            if pub:
+                xs, ys = zip(*pub, strict=True)
+                ax.scatter(xs, ys, marker="x", label=f"{setting} {h} (paper)", s=22)
+        ax.set_yscale("log")
+        ax.set_xlabel("route length (m)")
+        ax.set_ylabel("planning time (ms, log)")
+        ax.set_title(title)
+        ax.legend(fontsize=7)
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        p = d / fname
+        fig.savefig(p)
+        plt.close(fig)
+        paths.append(p)
+    return paths
