@@ -367,7 +367,9 @@ def load_npy_grid(path: str | os.PathLike[str], resolution: float | None = None,
     try:
         with open(p, "rb") as fh:
             version = np.lib.format.read_magic(fh)
-            shape, _, dtype = np.lib.format._read_array_header(fh, version)  # type: ignore[attr-defined]
+            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                           else np.lib.format.read_array_header_2_0)
+            shape, _, dtype = read_header(fh)
     except (ValueError, OSError) as exc:
         raise MapFormatError(f"{p}: not a readable .npy file ({exc})") from None
     check_allocation(float(np.prod(shape)) * max(dtype.itemsize, 1), f"{p}: array {shape}")

@@ -58,12 +58,12 @@ class PreparedGrid:
 
 
 def prepare_grid(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
-                 paper_inflation: int = 0, three_d: bool = True) -> PreparedGrid:
+                 paper_inflation: int = -1, three_d: bool = True) -> PreparedGrid:
     """Restrictions for searching ``grid`` with a margin (or the paper's inflation)."""
     t0 = time.perf_counter()
     nl, ny, nx = grid.shape
     check_allocation(nl * ny * nx * 30.0, f"A* on a {nl}x{ny}x{nx} grid")
-    if paper_inflation > 0:
+    if paper_inflation >= 0:
         g = grid.inflate_paper(paper_inflation).reduce(reduce)
         blocked = g.data.astype(np.uint8)
         between = np.zeros((0, 0, 0), np.uint8)
@@ -115,9 +115,10 @@ class _GridAStar(BasePlanner):
                "allow a diagonal move whose side cells are restricted (the paper's rule)"),
         Option("reduce", int, 1, "group K x K cells into one before searching (paper: 5)",
                min=1, max=1000),
-        Option("paper_inflation", int, 0,
-               "use the paper's square inflation of K cells (and K // 10 levels up) instead "
-               "of the margin; 0 = use the margin", min=0, max=10000),
+        Option("paper_inflation", int, -1,
+               "use the paper's protocol: square inflation of K cells (and K // 10 levels "
+               "up) instead of the margin, no clearance guarantee; -1 = off (use the margin)",
+               min=-1, max=10000),
         Option("weight", float, 1.0, "heuristic weight (>1 trades optimality for speed)",
                min=1.0, max=100.0),
         Option("resolution_m", float, 0.0,
