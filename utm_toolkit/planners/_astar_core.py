@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 HEUR_EUCLIDEAN, HEUR_MANHATTAN, HEUR_OCTILE, HEUR_ZERO = 0, 1, 2, 3
+BLOCKED_MARK = 2**31 - 1  # stamp of a restricted cell: compares as "closed" in every query
 HEURISTICS = {"euclidean": HEUR_EUCLIDEAN, "manhattan": HEUR_MANHATTAN, "octile": HEUR_OCTILE,
               "dijkstra": HEUR_ZERO}
 
@@ -26,6 +27,10 @@ def _heur(kind: int, ax: int, ay: int, az_m: float, az_cells: int, res: float,
         return math.sqrt(dx * dx + dy * dy + az_m * az_m)
     if kind == 1:
         return dx + dy + az_m
+    if kind == 2 and az_cells == 0:
+        if ax > ay:
+            return (ax - ay) * res + ay * res * 1.4142135623730951
+        return (ay - ax) * res + ax * res * 1.4142135623730951
     if kind == 2:
         # Exact obstacle-free lattice cost: the cost of a move is submodular in the set of
         # axes it uses, so the nested chain (all three axes for the smallest count, then
@@ -96,130 +101,157 @@ def _heap_pop(hf: np.ndarray, hh: np.ndarray, hn: np.ndarray, size: int) -> int:
 
 
 @njit(cache=True)
-def astar_search(blocked: np.ndarray, between: np.ndarray, nl: int, ny: int, nx: int,
+def move_table(nyp: int, nxp: int, three_d: bool, res: float):
+    """The 8 or 26 moves on a padded grid: offsets, flat deltas and, for the no-corner-cutting
+    rule, the flat deltas of the side cells spanned by each move's axes."""
+    nz = 3 if three_d else 1
+    n = nz * 9 - 1
+    off = np.empty((n, 3), np.int64)
+    delta = np.empty(n, np.int64)
+    hstep = np.empty(n, np.float64)  # horizontal part of the step length (m)
+    sides = np.zeros((n, 7), np.int64)
+    nsides = np.zeros(n, np.int64)
+    k = 0
+    for dz in range(-1, 2):
+        if not three_d and dz != 0:
+            continue
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                if dx == 0 and dy == 0 and dz == 0:
+                    continue
+                off[k, 0] = dz
+                off[k, 1] = dy
+                off[k, 2] = dx
+                delta[k] = (dz * nyp + dy) * nxp + dx
+                hstep[k] = res * math.sqrt(dx * dx + dy * dy)
+                c = 0
+                for sz in range(2):
+                    for sy in range(2):
+                        for sx in range(2):
+                            if (sz and dz == 0) or (sy and dy == 0) or (sx and dx == 0):
+                                continue
+                            if sz + sy + sx == 0:
+                                continue
+                            if sz == (dz != 0) and sy == (dy != 0) and sx == (dx != 0):
+                                continue  # the target cell itself
+                            sides[k, c] = (sz * dz * nyp + sy * dy) * nxp + sx * dx
+                            c += 1
+                nsides[k] = c
+                k += 1
+    return off, delta, hstep, sides, nsides
+
+
+@njit(cache=True)
+def astar_search(blocked: np.ndarray, between: np.ndarray, nlp: int, nyp: int, nxp: int,
                  res: float, levels: np.ndarray, start: int, goal: int, heuristic: int,
                  weight: float, corner_cut: bool, three_d: bool, g: np.ndarray,
                  parent: np.ndarray, stamp: np.ndarray, query: int,
                  heap_f: np.ndarray, heap_h: np.ndarray, heap_n: np.ndarray):
-    """A* from ``start`` to ``goal`` (flat indices).
+    """A* from ``start`` to ``goal``, flat indices into a grid padded by one blocked cell on
+    every side (so no bounds checks per move).
 
-    ``blocked[n] != 0`` forbids node n. ``between[(L*ny+iy)*nx+ix] != 0`` (``L`` in
-    ``0..nl-2``) forbids a level change between L and L+1 that starts or ends at column
-    (iy, ix); an empty ``between`` disables that check. Returns ``(cost, expansions,
-    heap_f, heap_h, heap_n)``; cost is ``inf`` when the goal is unreachable. The path is
-    read back from ``parent``.
+    ``blocked[n] != 0`` forbids node n. For a level change between L and L+1 the column of
+    both endpoints at level L must have ``between == 0``; an empty ``between`` disables that
+    check. ``levels`` holds the padded levels' altitudes (pads repeat the edge values).
+    Returns ``(cost, expansions, heap_f, heap_h, heap_n)``; cost is ``inf`` when the goal is
+    unreachable. The path is read back from ``parent`` (-1 ends it).
     """
     open_mark = 2 * query
     closed_mark = open_mark + 1
     use_between = between.size > 0
-    nxy = ny * nx
+    nxy = nyp * nxp
+    # stamp[n] >= closed_mark: closed in this query, or blocked (stamped BLOCKED_MARK once
+    # per restriction array by the caller); one read instead of two per neighbour
     dzmin = np.inf
-    for i in range(nl - 1):
+    for i in range(1, nlp - 2):
         d = levels[i + 1] - levels[i]
         if d < dzmin:
             dzmin = d
-    if nl < 2:
+    if not dzmin < np.inf:
         dzmin = 1.0
+    off, delta, hstep, sides, nsides = move_table(nyp, nxp, three_d, res)
+    nmoves = delta.shape[0]
+    # step length of every move from every level (levels may be unevenly spaced)
+    steps = np.empty((nlp, nmoves), np.float64)
+    for L in range(nlp):
+        for k in range(nmoves):
+            L2 = min(max(L + off[k, 0], 0), nlp - 1)
+            vz = levels[L2] - levels[L]
+            steps[L, k] = math.sqrt(hstep[k] * hstep[k] + vz * vz)
     gL = goal // nxy
-    gy = (goal % nxy) // nx
-    gx = goal % nx
+    gy = (goal % nxy) // nxp
+    gx = goal % nxp
+    gz = levels[gL]
     cap = heap_f.shape[0]
     size = 0
     g[start] = 0.0
     parent[start] = -1
     stamp[start] = open_mark
     sL = start // nxy
-    sy = (start % nxy) // nx
-    sx = start % nx
-    h0 = _heur(heuristic, abs(sx - gx), abs(sy - gy), abs(levels[sL] - levels[gL]),
-               abs(sL - gL), res, dzmin) * weight
+    sy = (start % nxy) // nxp
+    sx = start % nxp
+    h0 = _heur(heuristic, abs(sx - gx), abs(sy - gy), abs(levels[sL] - gz), abs(sL - gL), res,
+               dzmin) * weight
     _heap_push(heap_f, heap_h, heap_n, size, h0, h0, start)
     size += 1
     expansions = 0
-    dz_lo = -1 if three_d else 0
-    dz_hi = 2 if three_d else 1
-    diag2 = res * math.sqrt(2.0)
     while size > 0:
         n = _heap_pop(heap_f, heap_h, heap_n, size)
         size -= 1
-        if stamp[n] == closed_mark:
-            continue
+        if stamp[n] != open_mark:
+            continue  # a stale heap entry of a node closed earlier
         stamp[n] = closed_mark
         expansions += 1
         if n == goal:
             return g[n], expansions, heap_f, heap_h, heap_n
         L = n // nxy
-        r = n % nxy
-        y = r // nx
-        x = r % nx
+        r = n - L * nxy
+        y = r // nxp
+        x = r - y * nxp
         gn = g[n]
-        for dz in range(dz_lo, dz_hi):
-            L2 = L + dz
-            if L2 < 0 or L2 >= nl:
+        for k in range(nmoves):
+            m = n + delta[k]
+            sm = stamp[m]
+            if sm >= closed_mark:
                 continue
-            vz = abs(levels[L2] - levels[L])
-            for dy in range(-1, 2):
-                y2 = y + dy
-                if y2 < 0 or y2 >= ny:
+            dz = off[k, 0]
+            L2 = L + dz
+            if dz != 0 and use_between:
+                if dz > 0:
+                    if between[n] != 0 or between[m - nxy] != 0:
+                        continue
+                elif between[n - nxy] != 0 or between[m] != 0:
                     continue
-                for dx in range(-1, 2):
-                    if dx == 0 and dy == 0 and dz == 0:
-                        continue
-                    x2 = x + dx
-                    if x2 < 0 or x2 >= nx:
-                        continue
-                    m = (L2 * ny + y2) * nx + x2
-                    if blocked[m] != 0:
-                        continue
-                    if stamp[m] == closed_mark:
-                        continue
-                    if dz != 0 and use_between:
-                        Lb = L if dz > 0 else L2
-                        if between[Lb * nxy + r] != 0 or between[Lb * nxy + y2 * nx + x2] != 0:
-                            continue
-                    if not corner_cut:
-                        nz = (dx != 0) + (dy != 0) + (dz != 0)
-                        if nz > 1:
-                            ok = True
-                            # every cell spanned by a subset of the move's axes must be free
-                            for sz in range(0, 2):
-                                if sz == 1 and dz == 0:
-                                    continue
-                                for sy_ in range(0, 2):
-                                    if sy_ == 1 and dy == 0:
-                                        continue
-                                    for sx_ in range(0, 2):
-                                        if sx_ == 1 and dx == 0:
-                                            continue
-                                        k = (L + sz * dz) * nxy + (y + sy_ * dy) * nx + (x + sx_ * dx)
-                                        if blocked[k] != 0:
-                                            ok = False
-                            if not ok:
-                                continue
-                    if dz == 0:
-                        step = diag2 if (dx != 0 and dy != 0) else res
-                    else:
-                        hx = (dx * dx + dy * dy) * res * res
-                        step = math.sqrt(hx + vz * vz)
-                    g2 = gn + step
-                    if stamp[m] == open_mark and g2 >= g[m]:
-                        continue
-                    g[m] = g2
-                    parent[m] = n
-                    stamp[m] = open_mark
-                    h = _heur(heuristic, abs(x2 - gx), abs(y2 - gy), abs(levels[L2] - levels[gL]),
-                              abs(L2 - gL), res, dzmin) * weight
-                    if size >= cap:
-                        cap2 = cap * 2
-                        nf = np.empty(cap2, np.float64)
-                        nh = np.empty(cap2, np.float64)
-                        nn = np.empty(cap2, np.int64)
-                        nf[:size] = heap_f[:size]
-                        nh[:size] = heap_h[:size]
-                        nn[:size] = heap_n[:size]
-                        heap_f, heap_h, heap_n, cap = nf, nh, nn, cap2
-                    _heap_push(heap_f, heap_h, heap_n, size, g2 + h, h, m)
-                    size += 1
+            step = steps[L, k]
+            if not corner_cut:
+                ok = True
+                for j in range(nsides[k]):
+                    if blocked[n + sides[k, j]] != 0:
+                        ok = False
+                        break
+                if not ok:
+                    continue
+            g2 = gn + step
+            if sm == open_mark and g2 >= g[m]:
+                continue
+            g[m] = g2
+            parent[m] = n
+            stamp[m] = open_mark
+            x2 = x + off[k, 2]
+            y2 = y + off[k, 1]
+            h = _heur(heuristic, abs(x2 - gx), abs(y2 - gy), abs(levels[L2] - gz), abs(L2 - gL),
+                      res, dzmin) * weight
+            if size >= cap:
+                cap2 = cap * 2
+                nf = np.empty(cap2, np.float64)
+                nh = np.empty(cap2, np.float64)
+                nn = np.empty(cap2, np.int32)
+                nf[:size] = heap_f[:size]
+                nh[:size] = heap_h[:size]
+                nn[:size] = heap_n[:size]
+                heap_f, heap_h, heap_n, cap = nf, nh, nn, cap2
+            _heap_push(heap_f, heap_h, heap_n, size, g2 + h, h, m)
+            size += 1
     return np.inf, expansions, heap_f, heap_h, heap_n
 
 
@@ -241,41 +273,92 @@ def trace_path(parent: np.ndarray, goal: int) -> np.ndarray:
     return out
 
 
-class Workspace:
-    """Reusable per-size search arrays (g, parent, stamp, heap)."""
+def pad(a: np.ndarray, value: int) -> np.ndarray:
+    """``a`` ([L, iy, ix]) with one cell of ``value`` around it on every side, flattened."""
+    return np.pad(a.astype(np.uint8, copy=False), 1, constant_values=value).reshape(-1)
 
-    def __init__(self, n_nodes: int) -> None:
-        self.n = n_nodes
-        self.g = np.empty(n_nodes, np.float64)
-        self.parent = np.empty(n_nodes, np.int64)
-        self.stamp = np.zeros(n_nodes, np.int64)
+
+class Workspace:
+    """Reusable search arrays (g, parent, stamp, heap) for grids of one padded size, and the
+    padded copies of the last restriction arrays searched (by identity)."""
+
+    def __init__(self, shape: tuple[int, int, int]) -> None:
+        nl, ny, nx = shape
+        self.shape = shape
+        self.padded = (nl + 2, ny + 2, nx + 2)
+        n = (nl + 2) * (ny + 2) * (nx + 2)
+        if n >= 2**31 - 1:
+            from ..errors import ResourceError
+
+            raise ResourceError(f"a {nl}x{ny}x{nx} grid has more than 2^31 cells")
+        self.g = np.empty(n, np.float64)
+        self.parent = np.empty(n, np.int32)
+        self.stamp = np.zeros(n, np.int32)  # see astar_search; BLOCKED_MARK = restricted
         self.query = 0
         cap = 1 << 12
         self.heap_f = np.empty(cap, np.float64)
         self.heap_h = np.empty(cap, np.float64)
-        self.heap_n = np.empty(cap, np.int64)
+        self.heap_n = np.empty(cap, np.int32)
+        self._cache: tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    def search(self, blocked: np.ndarray, between: np.ndarray, shape: tuple[int, int, int],
-               res: float, levels: np.ndarray, start: int, goal: int, heuristic: int,
-               weight: float, corner_cut: bool, three_d: bool) -> tuple[float, int, np.ndarray]:
-        """Run one query; returns (cost_m, expansions, path as flat indices or empty)."""
+    def _padded(self, blocked: np.ndarray, between: np.ndarray, levels: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c = self._cache
+        if c is not None and c[0] == id(blocked) and c[1] == id(between) and c[2] is blocked \
+                and c[3] is between:
+            return c[4], c[5], self._levels
+        nl, ny, nx = self.shape
+        bp = pad(blocked.reshape(nl, ny, nx), 1)
+        self.stamp[:] = 0
+        self.stamp[bp != 0] = BLOCKED_MARK
+        self.query = 0
+        if between.size:
+            full = np.ones((nl, ny, nx), np.uint8)
+            full[: nl - 1] = between.reshape(nl - 1, ny, nx)
+            btp = pad(full, 1)
+        else:
+            btp = np.zeros(0, np.uint8)
+        lv = np.asarray(levels, np.float64)
+        self._levels = np.concatenate([lv[:1], lv, lv[-1:]])
+        self._cache = (id(blocked), id(between), blocked, between, bp, btp)
+        return bp, btp, self._levels
+
+    def to_padded(self, L: int, iy: int, ix: int) -> int:
+        _, nyp, nxp = self.padded
+        return ((L + 1) * nyp + iy + 1) * nxp + ix + 1
+
+    def search(self, blocked: np.ndarray, between: np.ndarray, res: float, levels: np.ndarray,
+               start: tuple[int, int, int], goal: tuple[int, int, int], heuristic: int,
+               weight: float, corner_cut: bool, three_d: bool
+               ) -> tuple[float, int, np.ndarray]:
+        """Run one query between cells ``(L, iy, ix)``; returns ``(cost_m, expansions,
+        path)`` with the path as an ``(N, 3)`` array of unpadded cells (empty if none)."""
+        bp, btp, lvp = self._padded(blocked, between, levels)
         self.query += 1
-        nl, ny, nx = shape
+        if 2 * self.query + 1 >= BLOCKED_MARK:
+            self.stamp[self.stamp != BLOCKED_MARK] = 0
+            self.query = 1
+        nlp, nyp, nxp = self.padded
+        s = self.to_padded(*start)
+        t = self.to_padded(*goal)
         cost, exp, hf, hh, hn = astar_search(
-            blocked, between, nl, ny, nx, res, levels, start, goal, heuristic, weight,
-            corner_cut, three_d, self.g, self.parent, self.stamp, self.query,
-            self.heap_f, self.heap_h, self.heap_n)
+            bp, btp, nlp, nyp, nxp, res, lvp, s, t, heuristic, weight, corner_cut, three_d,
+            self.g, self.parent, self.stamp, self.query, self.heap_f, self.heap_h, self.heap_n)
         self.heap_f, self.heap_h, self.heap_n = hf, hh, hn
         if not math.isfinite(cost):
-            return cost, int(exp), np.empty(0, np.int64)
-        return float(cost), int(exp), trace_path(self.parent, goal)
+            return cost, int(exp), np.empty((0, 3), np.int64)
+        flat = trace_path(self.parent, t)
+        L, r = np.divmod(flat, nyp * nxp)
+        iy, ix = np.divmod(r, nxp)
+        return float(cost), int(exp), np.stack([L - 1, iy - 1, ix - 1], axis=1)
 
 
 def warm_up() -> None:
     """Compile (or load from the numba cache) the kernels on a tiny grid."""
-    ws = Workspace(8)
-    blocked = np.zeros(8, np.uint8)
+    ws = Workspace((2, 2, 2))
+    blocked = np.zeros((2, 2, 2), np.uint8)
     levels = np.array([0.0, 1.0])
     for three_d in (False, True):
-        ws.search(blocked, np.zeros(0, np.uint8), (2, 2, 2), 1.0, levels, 0, 7, 0, 1.0, True,
-                  three_d)
+        for between in (np.zeros(0, np.uint8), np.zeros((1, 2, 2), np.uint8)):
+            ws.search(blocked, between, 1.0, levels, (0, 0, 0), (int(three_d), 1, 1), 0, 1.0,
+                      True, three_d)

@@ -129,7 +129,7 @@ class _GridAStar(BasePlanner):
     def __init__(self, **opts: Any) -> None:
         super().__init__(**opts)
         self._prepared: OrderedDict[tuple, PreparedGrid] = OrderedDict()
-        self._workspaces: dict[int, Any] = {}
+        self._workspaces: dict[tuple[int, int, int], Any] = {}
 
     # ---------------------------------------------------------------- preparation
     def _grid_for(self, problem: Problem) -> OccupancyGrid:
@@ -178,13 +178,13 @@ class _GridAStar(BasePlanner):
             self._remember(key, prep)
         return prep
 
-    def _workspace(self, n: int) -> Any:
+    def _workspace(self, shape: tuple[int, int, int]) -> Any:
         from ._astar_core import Workspace
 
-        ws = self._workspaces.get(n)
+        ws = self._workspaces.get(shape)
         if ws is None:
-            self._workspaces.clear()
-            ws = self._workspaces[n] = Workspace(n)
+            self._workspaces.clear()  # one grid size at a time: workspaces can be large
+            ws = self._workspaces[shape] = Workspace(shape)
         return ws
 
     # ---------------------------------------------------------------- endpoints
@@ -231,25 +231,19 @@ class _GridAStar(BasePlanner):
                 c1: tuple[int, int], three_d: bool) -> tuple[float, int, np.ndarray, float]:
         from ._astar_core import HEURISTICS
 
-        nl, ny, nx = prep.shape
-        ws = self._workspace(nl * ny * nx)
-        s = (L0 * ny + c0[0]) * nx + c0[1]
-        t = (L1 * ny + c1[0]) * nx + c1[1]
+        ws = self._workspace(prep.shape)
         levels = np.asarray(prep.grid.levels, dtype=np.float64)
         t0 = time.perf_counter()
         cost, exp, path = ws.search(
-            prep.blocked.reshape(-1), prep.between.reshape(-1), (nl, ny, nx),
-            prep.grid.resolution, levels, s, t, HEURISTICS[self.config["heuristic"]],
-            float(self.config["weight"]), bool(self.config["corner_cutting"]), three_d)
+            prep.blocked, prep.between, prep.grid.resolution, levels, (L0, *c0), (L1, *c1),
+            HEURISTICS[self.config["heuristic"]], float(self.config["weight"]),
+            bool(self.config["corner_cutting"]), three_d)
         return cost, exp, path, (time.perf_counter() - t0) * 1e3
 
     def _route(self, prep: PreparedGrid, start: Point3, goal: Point3, path: np.ndarray
                ) -> list[Point3]:
         g = prep.grid
-        nl, ny, nx = g.shape
-        L = path // (ny * nx)
-        r = path % (ny * nx)
-        iy, ix = r // nx, r % nx
+        L, iy, ix = path[:, 0], path[:, 1], path[:, 2]
         xs, ys = g.cell_center(iy, ix)
         zs = np.asarray(g.levels)[L]
         pts: list[Point3] = [start, (start[0], start[1], float(zs[0]))]
