@@ -50,6 +50,8 @@ def load_source(args: argparse.Namespace) -> tuple[Any, Any]:
 
     src = args.world or getattr(args, "maps", None) or str(paper_maps_dir())
     p = Path(src)
+    if not src.startswith("city:") and not p.exists():
+        raise InputError(f"--world {src!r}: no such file or directory")
     is_grid = p.is_dir() or p.suffix in (".npy", ".yaml", ".yml")
     if is_grid:
         from .geometry.occupancy import load_grid
