@@ -1,9 +1,103 @@
-"""`utm` subcommands of the flight group (see cli.py). Handlers return the exit status."""
+"""`utm simulate` (see cli.py): plan with every `utm plan` option, fly, print the metrics."""
 
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Register this group's subcommands on the `utm` parser."""
+    from ._cli_core import add_plan_arguments
+
+    p = sub.add_parser(
+        "simulate",
+        help="plan a route and fly it with the quadrotor model",
+        description="Plan a route (same options as `utm plan`), fly it closed loop with a "
+        "cascaded PID on a CasADi quadrotor model (take-off, route, landing) and print the "
+        "flight metrics.",
+    )
+    add_plan_arguments(p)
+    g = p.add_argument_group("flight")
+    g.add_argument("--vehicle", default="ardrone2", metavar="NAME|FILE",
+                   help="vehicle preset (ardrone2, crazyflie) or a YAML parameter file")
+    g.add_argument("--wind", default="0,0,0", metavar="X,Y,Z",
+                   help="constant wind (m/s, world ENU), default 0,0,0")
+    g.add_argument("--gust", type=float, default=0.0, metavar="STD",
+                   help="gust standard deviation (m/s), seeded by --seed (default 0)")
+    g.add_argument("--cruise-speed", type=float, default=None, metavar="M_S",
+                   help="horizontal cruise speed (m/s), default the vehicle's")
+    g.add_argument("--dt", type=float, default=0.01, metavar="S",
+                   help="control period (s), default 0.01")
+    g.add_argument("--integrator", default="rk4", choices=("rk4", "cvodes"),
+                   help="rk4 (fixed step, fast; default) or cvodes (adaptive, reference)")
+    g.add_argument("--out", metavar="DIR",
+                   help="write route.json, trajectory.csv and flight.json into DIR")
+    g.add_argument("--json", action="store_true", help="print one JSON object of metrics")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def format_flight(f: object) -> str:
+    """Plain-text summary of a FlightResult."""
+    from .sim.flight import FlightResult
+
+    assert isinstance(f, FlightResult)
+    clear = "n/a (no world)" if f.min_clearance_m is None else f"{f.min_clearance_m:.2f} m"
+    lines = [
+        f"status         {f.status}",
+        f"vehicle        {f.vehicle} ({f.integrator}, dt {f.dt_s:g} s, cruise "
+        f"{f.cruise_speed_m_s:g} m/s)",
+        f"flight time    {f.flight_time_s:.2f} s",
+        f"cross-track    max {f.max_cross_track_m:.3f} m, rms {f.rms_cross_track_m:.3f} m",
+        f"landing error  {f.landing_error_m:.3f} m",
+        f"clearance      {clear} (margin {f.margin_m:g} m)"
+        + ("  ** LEFT THE MARGIN **" if f.margin_violated else ""),
+        f"max speed      {f.max_speed_m_s:.2f} m/s",
+        f"max tilt       {f.max_tilt_deg:.1f} deg",
+        f"energy         {f.energy_j:.0f} J (rotor mechanical power integral)",
+        f"real-time      x{f.realtime_factor:.1f} ({f.wall_time_s:.2f} s wall)",
+    ]
+    if f.message:
+        lines.append(f"note           {f.message}")
+    return "\n".join(lines)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from ._cli_core import run_plan_from_args
+    from .dynamics.quad import load_vehicle
+    from .errors import InputError
+    from .sim.flight import check_flight_options, fly, write_trajectory_csv
+
+    # validate the flight options before spending time on planning
+    vehicle = load_vehicle(args.vehicle)
+    check_flight_options(vehicle, args.wind, args.gust, args.cruise_speed, args.dt,
+                         args.integrator)
+    result, problem = run_plan_from_args(args)
+    if not result.solved:
+        raise InputError(
+            f"planner {result.planner!r} found no route ({result.status})"
+            + (f": {result.message}" if result.message else "")
+        )
+    flight = fly(
+        result, vehicle, world=getattr(problem, "world", None),
+        margin_m=getattr(problem, "margin_m", None), wind=args.wind, gust_m_s=args.gust,
+        cruise_speed_m_s=args.cruise_speed, dt_s=args.dt, integrator=args.integrator,
+        seed=args.seed,
+    )
+    if args.out:
+        out = Path(args.out)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "route.json").write_text(json.dumps(result.to_json(), allow_nan=False))
+            (out / "flight.json").write_text(json.dumps(flight.to_json(), allow_nan=False))
+        except OSError as exc:
+            raise InputError(f"--out {args.out!r}: cannot write: {exc.strerror}") from None
+        write_trajectory_csv(flight, out / "trajectory.csv")
+    if args.json:
+        print(json.dumps(flight.to_json(), allow_nan=False))
+    else:
+        print(format_flight(flight))
+        if args.out:
+            print(f"wrote          {Path(args.out) / 'route.json'}, trajectory.csv, flight.json")
+    return 0

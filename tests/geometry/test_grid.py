@@ -44,7 +44,7 @@ def brute_clearance(data: np.ndarray, res: float, levels, x, y, zlo, zhi) -> flo
     nl = len(levels)
     for L, iy, ix in zip(*np.nonzero(data), strict=True):
         olo = levels[L - 1] if L > 0 else -math.inf
-        ohi = levels[L + 1] if L + 1 < nl else math.inf
+        ohi = levels[L + 1] if nl > L + 1 else math.inf
         dx = max(ix * res - x, 0, x - (ix + 1) * res)
         dy = max(iy * res - y, 0, y - (iy + 1) * res)
         dz = max(0.0, olo - zhi, zlo - ohi)

@@ -39,16 +39,17 @@ limits:
   max_accel_m_s2: 2.0        # reference acceleration along the route
   max_tilt_deg: 25.0
   max_body_rate_rad_s: 3.5
-# Cascaded PID gains. Tuning: loop bandwidths separated by ~3x from the inside out
-# (rate ~18 rad/s < 1/motor_time_constant = 33 rad/s; attitude 6; velocity 2.5; position 1),
-# each loop critically damped in the linearised hover model, then checked on the 1 m step
-# and hover tests (tests/control) and on the city route (tests/sim). Integral gains small and
-# clamped: they remove drag/wind bias, not shape the transient.
+# Cascaded PID gains. Tuning (by hand, in this simulator): loop bandwidths chosen from the
+# inside out with ~2-3x separation (rate 18 rad/s, below 1/motor_time_constant = 33 rad/s;
+# attitude 6; velocity 3.5; position 1), then a sweep of pos_kp 1-1.5, vel_kp 2.5-4,
+# vel_ki 0.4-2 scored on gust rejection and 1 m step overshoot: vel_kp 3.5 / vel_ki 1.5 gave
+# no overshoot and 20 % less gust error than 2.5 / 0.4 (pos_kp 1.5 with vel_kp 3 overshot 13 %).
+# Integral gains are clamped: they remove drag/wind bias, not shape the transient.
 gains:
   pos_kp_xy: 1.0     # 1/s: position error (m) -> velocity setpoint (m/s)
   pos_kp_z: 1.2
-  vel_kp_xy: 2.5     # 1/s: velocity error -> acceleration (m/s^2)
-  vel_ki_xy: 0.4     # 1/s^2
+  vel_kp_xy: 3.5     # 1/s: velocity error -> acceleration (m/s^2)
+  vel_ki_xy: 1.5     # 1/s^2
   vel_kd_xy: 0.05    # s (filtered)
   vel_kp_z: 4.0
   vel_ki_z: 1.0

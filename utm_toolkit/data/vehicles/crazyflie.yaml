@@ -38,8 +38,8 @@ limits:
 gains:
   pos_kp_xy: 1.0
   pos_kp_z: 1.2
-  vel_kp_xy: 2.5
-  vel_ki_xy: 0.4
+  vel_kp_xy: 3.5
+  vel_ki_xy: 1.5
   vel_kd_xy: 0.05
   vel_kp_z: 4.0
   vel_ki_z: 1.0
