@@ -145,11 +145,15 @@ class _GridAStar(BasePlanner):
             area = max((xmax - xmin) * (ymax - ymin), 1.0)
             res = max(1.0, math.ceil(math.sqrt(area / 1.0e6) * 2) / 2)
         levels = tuple(world.levels) or (55.0, 65.0, 75.0, 85.0, 95.0, 105.0, 115.0)
-        key = ("raster", id(world), res, levels)
+        # With a margin the grid must hold, at each level, every building that reaches the
+        # band between neighbouring levels (and at level 0 everything below it): that is what
+        # clearance_mask assumes. The paper's protocol uses the plugin's cross-sections.
+        vertical = "section" if self.config["paper_inflation"] >= 0 else "band"
+        key = ("raster", id(world), res, levels, vertical)
         cached = self._prepared.get(key)
         if cached is not None:
             return cached.grid
-        grid = rasterize(world, levels, res)
+        grid = rasterize(world, levels, res, vertical=vertical)
         self._remember(key, PreparedGrid(grid, np.zeros(0, np.uint8), np.zeros(0, np.uint8),
                                          False, 0.0, 0.0))
         return grid

@@ -173,7 +173,7 @@ class PlanResult:
                 message=str(obj.get("message", "")),
                 info=dict(obj.get("info", {})),
             )
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
             raise InputError(f"route JSON is malformed: {exc}") from None
 
 

@@ -1,0 +1,251 @@
+"""World -> flight-level occupancy layers (what Gazebo's 2D-map plugin did for the paper).
+
+A cell at altitude ``h`` is occupied when
+
+- ``rule="touch"`` (the plugin's behaviour): its *closed* square touches the cross-section at
+  ``h`` of a building whose base is at or below ``h`` and whose top is above ``h``;
+- ``rule="center"``: its centre lies in (or on the edge of) that cross-section.
+
+With ``margins`` (one value per building, m) a building also occupies every cell whose square
+(or centre) comes closer than its margin to it in 3D (horizontal distance combined with the
+vertical gap above its roof or below its base, so roofs count): the inflated raster for
+per-building regulation margins. For axis-aligned upright boxes this is exact and pure numpy;
+other buildings use shapely on their footprint (the cross-section for margin 0; for a margin,
+the whole mesh's ground projection extruded over its height, which contains the building and
+therefore only over-restricts).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .grid import OccupancyGrid, check_allocation
+from .world import Building, World
+
+RULES = ("touch", "center")
+VERTICAL = ("section", "band")
+
+
+def parse_levels(spec: str | Sequence[float]) -> tuple[float, ...]:
+    """Levels from ``"55:115:10"`` (start:stop:step, stop included), ``"55,65"`` or a
+    sequence (m)."""
+    if not isinstance(spec, str):
+        vals = [float(v) for v in spec]
+    else:
+        try:
+            if ":" in spec:
+                parts = [float(p) for p in spec.split(":")]
+                if len(parts) != 3 or parts[2] <= 0 or parts[1] < parts[0]:
+                    raise ValueError
+                n = int(math.floor((parts[1] - parts[0]) / parts[2] + 1e-9)) + 1
+                vals = [parts[0] + i * parts[2] for i in range(n)]
+            else:
+                vals = [float(p) for p in spec.split(",") if p.strip()]
+        except ValueError:
+            raise InputError(
+                f"levels {spec!r}: expected START:STOP:STEP (m, step > 0) or a comma list"
+            ) from None
+    if not vals or not all(math.isfinite(v) for v in vals) or any(
+            b <= a for a, b in zip(vals, vals[1:], strict=False)):
+        raise InputError(f"levels {spec!r}: expected finite, strictly increasing altitudes (m)")
+    return tuple(vals)
+
+
+def rasterize(
+    world: World,
+    levels: Sequence[float] | None = None,
+    resolution: float = 1.0,
+    bounds: Sequence[float] | None = None,
+    rule: str = "touch",
+    margins: np.ndarray | Sequence[float] | float | None = None,
+    vertical: str = "section",
+) -> OccupancyGrid:
+    """Occupancy layers of ``world`` at ``levels`` (m, default ``world.levels``).
+
+    Parameters
+    ----------
+    resolution
+        Cell size (m).
+    bounds
+        ``(xmin, ymin, xmax, ymax)`` (m) of the grid; default the world's ground bounds.
+    rule
+        ``"touch"`` or ``"center"`` (see the module docstring).
+    margins
+        Per-building margin (m), an array of ``len(world.buildings)`` or one number.
+    vertical
+        ``"section"`` (default): level ``L`` shows the cross-section at its altitude, like
+        the plugin (a building whose roof is below the level is not in it).
+        ``"band"``: level ``L`` shows every building reaching into the slab
+        ``(levels[L-1], levels[L]]`` (everything below for level 0, everything above for the
+        top level), so each obstacle point lies in the altitude band ``(levels[L-1],
+        levels[L+1])`` of a level where it is marked. That is what
+        :meth:`OccupancyGrid.inflate` / ``clearance_mask`` assume, so grids for
+        margin-certified planning must be rasterised with ``vertical="band"``.
+
+    Returns
+    -------
+    OccupancyGrid
+        ``[level, iy, ix]``, origin at ``(xmin, ymin)``.
+    """
+    if vertical not in VERTICAL:
+        raise InputError(f"raster vertical mode {vertical!r}: expected one of "
+                         f"{', '.join(VERTICAL)}")
+    if rule not in RULES:
+        raise InputError(f"raster rule {rule!r}: expected one of {', '.join(RULES)}")
+    lv = parse_levels(world.levels if levels is None else levels)
+    res = float(resolution)
+    if not math.isfinite(res) or res <= 0:
+        raise InputError(f"resolution {resolution!r} must be > 0 m")
+    if bounds is None:
+        xmin, ymin, _, xmax, ymax, _ = world.bounds
+    else:
+        try:
+            xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+        except (TypeError, ValueError):
+            raise InputError(f"bounds {bounds!r}: expected XMIN,YMIN,XMAX,YMAX in metres") from None
+        if not all(math.isfinite(v) for v in (xmin, ymin, xmax, ymax)) or not (
+                xmin < xmax and ymin < ymax):
+            raise InputError(f"bounds {bounds!r}: expected finite XMIN < XMAX, YMIN < YMAX")
+    nx = int(math.ceil((xmax - xmin) / res - 1e-9))
+    ny = int(math.ceil((ymax - ymin) / res - 1e-9))
+    check_allocation(len(lv) * nx * ny, f"rasterising {len(lv)} levels of {ny} x {nx} cells")
+    M = len(world.buildings)
+    if margins is None:
+        marg = np.zeros(M)
+    else:
+        marg = np.broadcast_to(np.asarray(margins, dtype=float), (M,)).copy() if M else np.zeros(0)
+        if not np.isfinite(marg).all() or (marg < 0).any():
+            raise InputError("margins must be finite and >= 0 m")
+    data = np.zeros((len(lv), ny, nx), dtype=bool)
+    hv = np.asarray(lv)
+    if vertical == "section":
+        zlo_l, zhi_l = hv, hv
+    else:
+        zlo_l = np.r_[-np.inf, hv[:-1]]
+        zhi_l = hv.copy()
+        zhi_l[-1] = np.inf
+    band = vertical == "band"
+    # Cell edges (m) for the touch rule, centres for the centre rule.
+    ex0 = xmin + np.arange(nx) * res
+    ey0 = ymin + np.arange(ny) * res
+    for b, m in zip(world.buildings, marg, strict=True):
+        _raster_building(b, float(m), hv, zlo_l, zhi_l, band, data, xmin, ymin, res, ex0,
+                         ey0, rule)
+    meta: dict[str, object] = {"raster_rule": rule, "raster_vertical": vertical}
+    if margins is not None:
+        meta["building_margins_m"] = (float(marg.min()), float(marg.max())) if M else (0.0, 0.0)
+    return OccupancyGrid(data, res, (xmin, ymin), lv, f"raster of {world.source or 'world'}",
+                         meta)
+
+
+def _axis_dist(lo_edge: np.ndarray, res: float, a0: float, a1: float, center: bool) -> np.ndarray:
+    """Per cell, the 1D gap (m) between the cell (its closed interval, or centre) and [a0, a1]."""
+    if center:
+        c = lo_edge + res / 2
+        return np.maximum(0.0, np.maximum(a0 - c, c - a1))
+    return np.maximum(0.0, np.maximum(a0 - (lo_edge + res), lo_edge - a1))
+
+
+def _raster_building(b: Building, m: float, hv: np.ndarray, zl: np.ndarray, zh: np.ndarray,
+                     band: bool, data: np.ndarray, ox: float, oy: float, res: float,
+                     ex0: np.ndarray, ey0: np.ndarray, rule: str) -> None:
+    lo, hi = b.mesh.bounds
+    zlo, top = float(lo[2]), float(hi[2])
+    # Level L stands for the altitudes [zl, zh] (a single altitude for cross-sections).
+    in_range = (zlo <= zh) & (zl < top)
+    dz = np.maximum(0.0, np.maximum(zl - top, zlo - zh))
+    hit = in_range | (dz < m)
+    if not hit.any():
+        return
+    r_max = m
+    _, ny, nx = data.shape
+    ix0 = max(0, int(math.floor((lo[0] - r_max - ox) / res)) - 1)
+    ix1 = min(nx, int(math.ceil((hi[0] + r_max - ox) / res)) + 1)
+    iy0 = max(0, int(math.floor((lo[1] - r_max - oy) / res)) - 1)
+    iy1 = min(ny, int(math.ceil((hi[1] + r_max - oy) / res)) + 1)
+    if ix0 >= ix1 or iy0 >= iy1:
+        return
+    center = rule == "center"
+    R = b.box_transform[:3, :3] if (b.is_box and b.box_transform is not None) else None
+    if R is not None and np.allclose(np.abs(R), np.diag([1.0, 1.0, 1.0]), atol=1e-12):
+        # Axis-aligned upright box: exact separable distances.
+        gx = _axis_dist(ex0[ix0:ix1], res, float(lo[0]), float(hi[0]), center)
+        gy = _axis_dist(ey0[iy0:iy1], res, float(lo[1]), float(hi[1]), center)
+        d2 = gy[:, None] ** 2 + gx[None, :] ** 2
+    else:
+        d2 = _shapely_dist2(b, hv, in_range & (not band), m, ex0[ix0:ix1], ey0[iy0:iy1], res,
+                            center)
+        if d2 is None:
+            return
+    for L in np.flatnonzero(hit):
+        dd = d2[L] if d2.ndim == 3 else d2
+        occ = (dd <= 0.0) if in_range[L] else np.zeros(dd.shape, bool)
+        if m > 0:
+            occ |= dd + dz[L] ** 2 < m * m
+        data[L, iy0:iy1, ix0:ix1] |= occ
+
+
+def _shapely_dist2(b: Building, hv: np.ndarray, in_range: np.ndarray, m: float, ex: np.ndarray,
+                   ey: np.ndarray, res: float, center: bool) -> np.ndarray | None:
+    """Squared 2D distances (L, ny, nx) from cells to the building's footprint at each level:
+    the exact cross-section where the level cuts the building and no margin is asked, else
+    the ground projection of the whole mesh (a superset)."""
+    import shapely
+
+    X0, Y0 = np.meshgrid(ex, ey)
+    if center:
+        cells = shapely.points(X0 + res / 2, Y0 + res / 2)
+    else:
+        cells = shapely.box(X0, Y0, X0 + res, Y0 + res)
+    proj = _projection(b)
+    out = np.full((len(hv),) + X0.shape, np.inf)
+    d_proj: np.ndarray | None = None
+    for L, h in enumerate(hv):
+        if in_range[L] and m <= 0:
+            sec = _section(b, float(h))
+            if sec is None:
+                continue
+            out[L] = shapely.distance(sec, cells) ** 2
+        else:
+            if d_proj is None:
+                d_proj = shapely.distance(proj, cells) ** 2
+            out[L] = d_proj
+    return out
+
+
+def _projection(b: Building):  # type: ignore[no-untyped-def]
+    """The ground projection (shapely geometry) of a building's mesh."""
+    import shapely
+    from shapely.geometry import MultiPoint
+
+    hull = MultiPoint(b.mesh.vertices[:, :2]).convex_hull
+    if b.is_box or b.cylinder is not None:
+        return hull  # convex buildings: the projection is the hull
+    faces = b.mesh.vertices[b.mesh.faces][:, :, :2]
+    tris = shapely.polygons(np.concatenate([faces, faces[:, :1]], axis=1))
+    tris = tris[shapely.area(tris) > 1e-12]
+    if len(tris) == 0:
+        return hull
+    return shapely.union_all(tris)
+
+
+def _section(b: Building, h: float):  # type: ignore[no-untyped-def]
+    """Cross-section (shapely geometry in world x, y) of a building at altitude ``h``."""
+    import shapely
+
+    sec = b.mesh.section(plane_origin=(0.0, 0.0, h), plane_normal=(0.0, 0.0, 1.0))
+    if sec is None:
+        return None
+    polys = []
+    for ent in sec.discrete:
+        xy = np.asarray(ent)[:, :2]
+        if len(xy) >= 3:
+            polys.append(shapely.Polygon(xy).buffer(0))
+    if not polys:
+        return None
+    # Nested loops (holes) are unioned away: that keeps courtyards occupied, on the safe side.
+    return shapely.union_all(polys)

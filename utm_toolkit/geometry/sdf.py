@@ -1,0 +1,324 @@
+"""Gazebo SDF worlds -> :class:`~utm_toolkit.geometry.world.World`.
+
+What is read: every ``<model>`` of the ``<world>`` (nested models too), its links and their
+``<collision>`` geometry (``<visual>`` only when a link has no collision): ``box``,
+``cylinder``, ``sphere`` and ``mesh`` (loaded with trimesh, ``<scale>`` applied). Poses
+compose model -> link -> collision with roll/pitch/yaw; a ``<state>`` block's model and link
+poses (world frame) override the model's own, as Gazebo does when it loads a saved world.
+``<plane>`` geometry is the ground and is skipped. Anything else (heightmap, polyline,
+``<include>``, relative frames) is reported as an error rather than dropped, and nothing of a
+world that failed to load is returned.
+
+The ``gazebo_occupancy_map`` plugin block (the paper's 2D-map plugin), if present, sets the
+world's ground bounds (``map_size_x/y`` centred on the origin) and is kept in ``meta``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import xml.etree.ElementTree as ET
+from typing import Any
+
+import numpy as np
+
+from ..errors import WorldError
+from .world import (
+    CEILING_M,
+    PAPER_LEVELS,
+    Building,
+    World,
+    default_bounds,
+    pose_matrix,
+)
+
+#: SDF versions whose model/link/collision/geometry structure this loader follows.
+SUPPORTED_VERSIONS = ("1.0", "1.2", "1.3", "1.4", "1.5", "1.6", "1.7", "1.8", "1.9", "1.10",
+                      "1.11", "1.12")
+#: Model-name prefixes that set a building's regulation kind (otherwise "building").
+KIND_PREFIXES = ("helipad", "heliport", "airport", "aerodrome", "crowd", "people", "tower",
+                 "powerline", "railway", "prison", "military", "industrial", "petrol")
+
+
+def load_sdf(path: str, levels: tuple[float, ...] = PAPER_LEVELS) -> World:
+    """Load a Gazebo ``.world``/``.sdf`` file.
+
+    Parameters
+    ----------
+    path
+        The file.
+    levels
+        Flight levels (m) to attach to the world (the paper's 55..115 m by default).
+
+    Raises
+    ------
+    WorldError
+        For malformed XML, an unknown SDF version, a model without geometry, unsupported
+        geometry, a missing or unloadable mesh, a non-positive size or a NaN pose; the message
+        names the file and the element.
+    """
+    if not os.path.isfile(path):
+        raise WorldError(f"{path}: SDF world file does not exist")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise WorldError(f"{path}: malformed XML ({exc})") from None
+    except OSError as exc:
+        raise WorldError(f"{path}: cannot read ({exc.strerror})") from None
+    return _Loader(path, os.path.dirname(os.path.abspath(path))).load(root, levels)
+
+
+def parse_sdf_string(text: str, name: str = "<string>",
+                     levels: tuple[float, ...] = PAPER_LEVELS, base_dir: str = ".") -> World:
+    """Like :func:`load_sdf` for SDF text (mesh URIs resolve against ``base_dir``)."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise WorldError(f"{name}: malformed XML ({exc})") from None
+    return _Loader(name, base_dir).load(root, levels)
+
+
+#: A <state> entry: model world pose (or None), link world poses, model scale.
+_State = tuple[np.ndarray | None, dict[str, np.ndarray], list[float]]
+
+
+class _Loader:
+    def __init__(self, path: str, base_dir: str) -> None:
+        self.path = path
+        self.base = base_dir
+        self.approx: list[str] = []
+
+    def err(self, where: str, what: str) -> WorldError:
+        return WorldError(f"{self.path}: {where}: {what}")
+
+    # ---------------------------------------------------------------- parsing helpers
+    def floats(
+        self, el: ET.Element | None, n: int, where: str, default: list[float],
+    ) -> list[float]:
+        if el is None or el.text is None or not el.text.strip():
+            return list(default)
+        try:
+            vals = [float(v) for v in el.text.split()]
+        except ValueError:
+            raise self.err(where, f"<{el.tag}> {el.text.strip()!r} is not numeric") from None
+        if len(vals) != n:
+            raise self.err(where, f"<{el.tag}> has {len(vals)} values, expected {n}")
+        if not all(math.isfinite(v) for v in vals):
+            raise self.err(where, f"<{el.tag}> {el.text.strip()!r} has NaN or infinite values")
+        return vals
+
+    def pose(self, el: ET.Element | None, where: str) -> np.ndarray:
+        if el is None:
+            return np.eye(4)
+        for attr in ("relative_to", "frame"):
+            ref = el.get(attr)
+            if ref not in (None, "", "world"):
+                raise self.err(where, f"<pose {attr}={ref!r}> (named frames are not supported)")
+        v = self.floats(el, 6, where, [0.0] * 6)
+        return pose_matrix(v[:3], v[3:])
+
+    # ---------------------------------------------------------------- world
+    def load(self, root: ET.Element, levels: tuple[float, ...]) -> World:
+        if root.tag != "sdf":
+            raise self.err("root", f"expected <sdf>, found <{root.tag}>")
+        ver = (root.get("version") or "").strip()
+        if ver not in SUPPORTED_VERSIONS:
+            raise self.err("<sdf>", f"unknown SDF version {ver!r}; supported: "
+                           f"{', '.join(SUPPORTED_VERSIONS)}")
+        worlds = root.findall("world")
+        models_root: ET.Element
+        if worlds:
+            if len(worlds) > 1:
+                raise self.err("<sdf>", f"{len(worlds)} <world> elements; expected one")
+            models_root = worlds[0]
+        elif root.findall("model"):
+            models_root = root  # a bare model file
+        else:
+            raise self.err("<sdf>", "no <world> or <model> element")
+        for inc in models_root.findall("include"):
+            uri = (inc.findtext("uri") or "").strip()
+            raise self.err(f"<include> {uri!r}",
+                           "included models are not supported; inline the model")
+        state = self._state(models_root)
+        buildings: list[Building] = []
+        statics: dict[str, bool] = {}
+        for m in models_root.findall("model"):
+            self._model(m, np.eye(4), "", state, buildings, statics, top=True)
+        meta: dict[str, object] = {"sdf_version": ver, "static": statics}
+        bounds = default_bounds(buildings, zmax=CEILING_M)
+        plug = self._map_plugin(models_root)
+        if plug:
+            meta["map_plugin"] = plug
+            sx, sy = plug.get("map_size_x", 10.0), plug.get("map_size_y", 10.0)
+            cx, cy = plug.get("init_robot_x", 0.0), plug.get("init_robot_y", 0.0)
+            bounds = (cx - sx / 2, cy - sy / 2, 0.0, cx + sx / 2, cy + sy / 2, CEILING_M)
+        if self.approx:
+            meta["approximations"] = list(self.approx)
+        return World(buildings, bounds, tuple(levels), self.path, meta)
+
+    def _map_plugin(self, w: ET.Element) -> dict[str, float]:
+        for p in w.findall("plugin"):
+            if "2Dmap" in (p.get("filename") or "") or p.get("name") == "gazebo_occupancy_map":
+                out: dict[str, float] = {}
+                for child in p:
+                    try:
+                        out[child.tag] = float((child.text or "").strip())
+                    except ValueError:
+                        continue
+                return out
+        return {}
+
+    def _state(self, w: ET.Element) -> dict[str, _State]:
+        out: dict[str, _State] = {}
+        for st in w.findall("state"):
+            for m in st.findall("model"):
+                name = m.get("name", "")
+                where = f"<state> model {name!r}"
+                pose = self.pose(m.find("pose"), where) if m.find("pose") is not None else None
+                links = {
+                    ln.get("name", ""): self.pose(
+                        ln.find("pose"), f"{where} link {ln.get('name')!r}")
+                    for ln in m.findall("link") if ln.find("pose") is not None
+                }
+                scale = self.floats(m.find("scale"), 3, where, [1.0, 1.0, 1.0])
+                if not all(s > 0 for s in scale):
+                    raise self.err(where, f"<scale> must be > 0, got {scale}")
+                out[name] = (pose, links, scale)
+        return out
+
+    # ---------------------------------------------------------------- models
+    def _model(self, m: ET.Element, parent: np.ndarray, prefix: str, state: dict[str, Any],
+               out: list[Building], statics: dict[str, bool], top: bool) -> None:
+        name = m.get("name")
+        if not name:
+            raise self.err("<model>", "a model has no name attribute")
+        full = prefix + name
+        where = f"model {full!r}"
+        T = parent @ self.pose(m.find("pose"), where)
+        st = state.get(full) if top else None
+        link_state: dict[str, np.ndarray] = {}
+        scale = [1.0, 1.0, 1.0]
+        if st is not None:
+            if st[0] is not None:
+                T = st[0]
+            link_state = st[1]
+            scale = st[2] or scale
+        statics[full] = (m.findtext("static") or "0").strip().lower() in ("1", "true")
+        n_before = len(out)
+        ground_only = False
+        kind = _kind_of(name)
+        for ln in m.findall("link"):
+            lname = ln.get("name", "")
+            lwhere = f"{where} link {lname!r}"
+            LT = link_state.get(lname)
+            if LT is None:
+                LT = T @ self.pose(ln.find("pose"), lwhere)
+            geoms = ln.findall("collision") or ln.findall("visual")
+            for g in geoms:
+                gwhere = f"{lwhere} {g.tag} {g.get('name', '')!r}"
+                GT = LT @ self.pose(g.find("pose"), gwhere)
+                bname = f"{full}/{lname}/{g.get('name', '')}"
+                b = self._geometry(g.find("geometry"), GT, scale, bname, kind, gwhere)
+                if b is None:
+                    ground_only = True
+                else:
+                    out.append(b)
+        for sub in m.findall("model"):
+            self._model(sub, T, full + "::", state, out, statics, top=False)
+        if len(out) == n_before and not ground_only:
+            raise self.err(where, "has no geometry (no link with a <collision> or <visual>)")
+
+    def _geometry(self, geo: ET.Element | None, T: np.ndarray, scale: list[float], name: str,
+                  kind: str, where: str) -> Building | None:
+        if geo is None or len(geo) == 0:
+            raise self.err(where, "has no <geometry>")
+        shape = geo[0]
+        S = np.diag([*scale, 1.0])
+        try:
+            if shape.tag == "plane":
+                return None  # the ground
+            if shape.tag == "box":
+                size = self.floats(shape.find("size"), 3, f"{where} <box>", [1.0, 1.0, 1.0])
+                size = [s * k for s, k in zip(size, scale, strict=True)]
+                if not all(s > 0 for s in size):
+                    raise self.err(f"{where} <box>", f"<size> must be > 0 m, got {size}")
+                return Building.box(name, size, (0, 0, 0), kind=kind, transform=T)
+            if shape.tag == "cylinder":
+                r = self.floats(shape.find("radius"), 1, f"{where} <cylinder>", [0.5])[0]
+                L = self.floats(shape.find("length"), 1, f"{where} <cylinder>", [1.0])[0]
+                if r <= 0 or L <= 0:
+                    raise self.err(f"{where} <cylinder>",
+                                   f"radius and length must be > 0 m, got {r}, {L}")
+                if abs(scale[0] - scale[1]) > 1e-12:
+                    raise self.err(where, f"non-uniform x/y <scale> {scale} on a cylinder")
+                return Building.cylinder_building(name, r * scale[0], L * scale[2], (0, 0, 0),
+                                                  kind=kind, transform=T)
+            if shape.tag == "sphere":
+                import trimesh
+
+                r = self.floats(shape.find("radius"), 1, f"{where} <sphere>", [0.5])[0]
+                if r <= 0:
+                    raise self.err(f"{where} <sphere>", f"radius must be > 0 m, got {r}")
+                mesh = trimesh.creation.icosphere(subdivisions=3, radius=r)
+                # An icosphere is inscribed: scale so it contains the true sphere.
+                mesh.apply_scale(1.0 / np.cos(np.pi / 5 / 4))
+                mesh.apply_transform(T @ S)
+                return Building.from_mesh(name, mesh, kind)
+            if shape.tag == "mesh":
+                return self._mesh(shape, T @ S, name, kind, where)
+        except WorldError as exc:
+            if str(exc).startswith(self.path):
+                raise
+            raise self.err(where, str(exc)) from None
+        raise self.err(where, f"unsupported geometry <{shape.tag}>; supported: box, cylinder, "
+                       "sphere, mesh, plane (ground)")
+
+    def _mesh(self, shape: ET.Element, T: np.ndarray, name: str, kind: str, where: str) -> Building:
+        import trimesh
+
+        uri = (shape.findtext("uri") or "").strip()
+        if not uri:
+            raise self.err(f"{where} <mesh>", "has no <uri>")
+        path = self._resolve(uri)
+        if path is None:
+            raise self.err(f"{where} <mesh>", f"mesh file {uri!r} does not exist")
+        sc = self.floats(shape.find("scale"), 3, f"{where} <mesh>", [1.0, 1.0, 1.0])
+        if not all(s > 0 for s in sc):
+            raise self.err(f"{where} <mesh>", f"<scale> must be > 0, got {sc}")
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as exc:  # trimesh raises many types for bad files
+            raise self.err(f"{where} <mesh>", f"mesh file {uri!r} does not load ({exc})") from None
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise self.err(f"{where} <mesh>", f"mesh file {uri!r} has no triangles")
+        mesh.apply_transform(T @ np.diag([*sc, 1.0]))
+        if not mesh.is_watertight:
+            # Gazebo meshes are often open; the convex hull contains them, so clearances
+            # measured against it are conservative. Recorded in meta['approximations'].
+            mesh = mesh.convex_hull
+            self.approx.append(f"{where}: open mesh {uri!r} replaced by its convex hull")
+        return Building.from_mesh(name, mesh, kind)
+
+    def _resolve(self, uri: str) -> str | None:
+        if uri.startswith("file://"):
+            cand = [uri[len("file://"):]]
+        elif uri.startswith("model://"):
+            rel = uri[len("model://"):]
+            dirs = [os.path.join(self.base, "models"), self.base]
+            dirs += [d for d in os.environ.get("GAZEBO_MODEL_PATH", "").split(os.pathsep) if d]
+            cand = [os.path.join(d, rel) for d in dirs]
+        else:
+            cand = [uri]
+        for c in cand:
+            p = c if os.path.isabs(c) else os.path.join(self.base, c)
+            if os.path.isfile(p):
+                return p
+        return None
+
+
+def _kind_of(model_name: str) -> str:
+    low = model_name.lower()
+    for k in KIND_PREFIXES:
+        if low.startswith(k):
+            return k
+    return "building"
