@@ -3,7 +3,72 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
+
+from .errors import InputError
 
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Register this group's subcommands on the `utm` parser."""
+    p = sub.add_parser(
+        "view",
+        help="show a world, its margins, routes and a flight in meshcat (browser, HTML, PNG)",
+        description=(
+            "Show the city, the margins, the routes of several planners and the flown drone. "
+            "Without --html/--png (or with --serve) a meshcat server on 127.0.0.1 serves the "
+            "scene until interrupted; --html writes a self-contained file, --png a top-down "
+            "and side-on figure."
+        ),
+    )
+    p.add_argument("--world", metavar="SRC",
+                   help="world: .world/.sdf file, city:SEED[:SIZE_M], maps directory or .npy")
+    p.add_argument("--grid", metavar="SRC",
+                   help="occupancy grid to draw as voxels (maps directory, map .yaml, .npy)")
+    p.add_argument("--routes", metavar="FILE", action="append", default=[],
+                   help="routes: `utm plan --json` output (object or list) or a directory of "
+                        "route.json files; repeatable")
+    p.add_argument("--flight", metavar="CSV", help="trajectory CSV of `utm simulate`")
+    p.add_argument("--margin", type=float, default=None, metavar="M",
+                   help="regulatory margin (m) drawn as inflated volumes")
+    p.add_argument("--regulation", default=None, help="regulation profile (per-building margins)")
+    p.add_argument("--color-by", choices=("height", "kind"), default="height",
+                   help="building colours (default: height)")
+    p.add_argument("--no-levels", action="store_true", help="do not draw the flight levels")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained static HTML file")
+    p.add_argument("--png", metavar="FILE", help="write top-down and side-on views as PNG")
+    p.add_argument("--serve", action="store_true",
+                   help="serve live even when --html/--png is given")
+    p.add_argument("--port", type=int, default=None,
+                   help="port for the live server (default: a free one)")
+    p.add_argument("--max-faces", type=int, default=None, metavar="N",
+                   help="triangle budget of the buildings before they become boxes")
+    p.set_defaults(func=_view)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from . import viz
+
+    if args.world is None and args.grid is None and not args.routes and args.flight is None:
+        raise InputError("utm view needs --world, --grid, --routes or --flight")
+    world = grid = None
+    if args.world is not None:
+        from .geometry.world import load_world
+
+        world = load_world(args.world)
+    if args.grid is not None:
+        from .geometry.occupancy import load_grid
+
+        grid = load_grid(args.grid)
+    routes: list[Any] = []
+    for src in args.routes:
+        routes.extend(viz.load_routes(src))
+    flight = viz.load_flight(args.flight) if args.flight is not None else None
+    kw: dict[str, Any] = {"regulation": args.regulation, "color_by": args.color_by,
+                          "show_levels": not args.no_levels}
+    if args.max_faces is not None:
+        if args.max_faces < 12:
+            raise InputError(f"--max-faces {args.max_faces}: expected at least 12")
+        kw["max_faces"] = args.max_faces
+    viz.show(world=world, grid=grid, routes=routes, flight=flight, margin_m=args.margin,
+             html=args.html, png=args.png, serve=args.serve, port=args.port, block=True, **kw)
+    return 0
