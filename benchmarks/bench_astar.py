@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from utm_toolkit.geometry.grid import OccupancyGrid
 from utm_toolkit.geometry.occupancy import load_map_stack
 from utm_toolkit.paper import PAPER_GOALS, paper_maps_dir
 from utm_toolkit.planners._astar_core import HEURISTICS, Workspace, warm_up
@@ -155,7 +154,7 @@ def explicit_graph(s: Suite):
     rows, cols, w = [], [], []
     dzs = (-1, 0, 1) if s.three_d else (0,)
     for dz, dy, dx in itertools.product(dzs, (-1, 0, 1), (-1, 0, 1)):
-        if dz == dy == dx == 0:
+        if (dz, dy, dx) == (0, 0, 0):
             continue
         sl0 = tuple(slice(max(0, -d), n - max(0, d)) for d, n in zip((dz, dy, dx), (nl, ny, nx),
                                                                       strict=True))

@@ -155,7 +155,7 @@ def _cmd_planners(args: argparse.Namespace) -> int:
             {"name": e.name, "distribution": e.distribution, "version": e.version,
              "summary": getattr(e.cls, "summary", ""),
              "options": [{"name": o.name, "type": o.type.__name__, "default": o.default,
-                          "doc": o.doc} for o in e.cls.options]}
+                          "doc": o.doc} for o in getattr(e.cls, "options", ())]}
             for e in entries.values()]))
         return 0
     width = max((len(n) for n in entries), default=8)
@@ -163,7 +163,7 @@ def _cmd_planners(args: argparse.Namespace) -> int:
         summ = getattr(e.cls, "summary", "") or (e.cls.__doc__ or "").strip().split("\n")[0]
         print(f"{e.name:<{width}}  {e.distribution} {e.version}  {summ}")
         if args.verbose:
-            for o in e.cls.options:
+            for o in getattr(e.cls, "options", ()):
                 print(f"{'':<{width}}    {o.name} ({o.type.__name__}, default {o.default!r}): "
                       f"{o.doc}")
     try:

@@ -23,7 +23,7 @@ def reference_graph(blocked: np.ndarray, between: np.ndarray, res: float, levels
     rows, cols, w = [], [], []
     dzs = (-1, 0, 1) if three_d else (0,)
     for dz, dy, dx in itertools.product(dzs, (-1, 0, 1), (-1, 0, 1)):
-        if dz == dy == dx == 0:
+        if (dz, dy, dx) == (0, 0, 0):
             continue
         L, Y, X = np.meshgrid(np.arange(nl), np.arange(ny), np.arange(nx), indexing="ij")
         L2, Y2, X2 = L + dz, Y + dy, X + dx

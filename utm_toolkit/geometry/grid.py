@@ -186,7 +186,7 @@ class OccupancyGrid:
         if py or px:
             meta["reduce_padding"] = (py, px)
         return OccupancyGrid(
-            red, self.resolution * k, self.origin, self.levels, self.source, meta
+            np.asarray(red), self.resolution * k, self.origin, self.levels, self.source, meta
         )
 
     def inflate_paper(self, k: int) -> OccupancyGrid:

@@ -170,10 +170,12 @@ def read_pgm(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
             raise MapFormatError(
                 f"{p}: PGM pixel data truncated: {len(body)} of {w * h} values for {w}x{h}")
         try:
-            arr = np.array([int(t) for t in body[: w * h]], dtype=np.int64).reshape(h, w)
+            vals = np.array([int(t) for t in body[: w * h]], dtype=np.int64).reshape(h, w)
         except ValueError:
             raise MapFormatError(f"{p}: ASCII PGM has a non-integer pixel value") from None
-        arr = arr.astype(np.uint16)
+        if int(vals.max(initial=0)) > maxval or int(vals.min(initial=0)) < 0:
+            raise MapFormatError(f"{p}: a pixel value is outside 0..maxval ({maxval})")
+        arr = vals.astype(np.uint16)
     if int(arr.max(initial=0)) > maxval:
         raise MapFormatError(f"{p}: a pixel value exceeds the PGM maxval {maxval}")
     return arr, maxval
@@ -258,7 +260,7 @@ def load_map_stack(directory: str | os.PathLike[str]) -> OccupancyGrid:
     else:
         alts = {p: _altitude_from_name(p) for p in yamls}
     order = sorted(yamls, key=lambda p: alts[p])
-    layers = []
+    layers: list[np.ndarray] = []
     first: MapInfo | None = None
     for p in order:
         occ, info = load_map(p)

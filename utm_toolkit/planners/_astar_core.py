@@ -8,6 +8,7 @@ that it is closed, anything else that it is untouched, so no array is cleared pe
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from numba import njit
@@ -295,11 +296,13 @@ class Workspace:
         self.parent = np.empty(n, np.int32)
         self.stamp = np.zeros(n, np.int32)  # see astar_search; BLOCKED_MARK = restricted
         self.query = 0
+        self.last_search_ms = 0.0
         cap = 1 << 12
         self.heap_f = np.empty(cap, np.float64)
         self.heap_h = np.empty(cap, np.float64)
         self.heap_n = np.empty(cap, np.int32)
         self._cache: tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._levels: np.ndarray = np.zeros(0)
 
     def _padded(self, blocked: np.ndarray, between: np.ndarray, levels: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -332,7 +335,8 @@ class Workspace:
                weight: float, corner_cut: bool, three_d: bool
                ) -> tuple[float, int, np.ndarray]:
         """Run one query between cells ``(L, iy, ix)``; returns ``(cost_m, expansions,
-        path)`` with the path as an ``(N, 3)`` array of unpadded cells (empty if none)."""
+        path)`` with the path as an ``(N, 3)`` array of unpadded cells (empty if none).
+        ``last_search_ms`` is the time of the search alone (padding and path excluded)."""
         bp, btp, lvp = self._padded(blocked, between, levels)
         self.query += 1
         if 2 * self.query + 1 >= BLOCKED_MARK:
@@ -341,9 +345,11 @@ class Workspace:
         nlp, nyp, nxp = self.padded
         s = self.to_padded(*start)
         t = self.to_padded(*goal)
+        t0 = time.perf_counter()
         cost, exp, hf, hh, hn = astar_search(
             bp, btp, nlp, nyp, nxp, res, lvp, s, t, heuristic, weight, corner_cut, three_d,
             self.g, self.parent, self.stamp, self.query, self.heap_f, self.heap_h, self.heap_n)
+        self.last_search_ms = (time.perf_counter() - t0) * 1e3
         self.heap_f, self.heap_h, self.heap_n = hf, hh, hn
         if not math.isfinite(cost):
             return cost, int(exp), np.empty((0, 3), np.int64)
@@ -353,8 +359,15 @@ class Workspace:
         return float(cost), int(exp), np.stack([L - 1, iy - 1, ix - 1], axis=1)
 
 
+_WARM = False
+
+
 def warm_up() -> None:
-    """Compile (or load from the numba cache) the kernels on a tiny grid."""
+    """Compile (or load from the numba cache) the kernels on a tiny grid, once per process."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
     ws = Workspace((2, 2, 2))
     blocked = np.zeros((2, 2, 2), np.uint8)
     levels = np.array([0.0, 1.0])

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import PlanningError
 from ..geometry.grid import OccupancyGrid, check_allocation
-from .base import NO_PATH, SOLVED, BasePlanner, Option, Point3, PlanResult, Problem
+from .base import NO_PATH, SOLVED, BasePlanner, Option, PlanResult, Point3, Problem
 
 _GROUND_TOL_M = 1e-6
 
@@ -183,10 +183,11 @@ class _GridAStar(BasePlanner):
         return prep
 
     def _workspace(self, shape: tuple[int, int, int]) -> Any:
-        from ._astar_core import Workspace
+        from ._astar_core import Workspace, warm_up
 
         ws = self._workspaces.get(shape)
         if ws is None:
+            warm_up()  # load the compiled kernels now, so time_ms is the search alone
             self._workspaces.clear()  # one grid size at a time: workspaces can be large
             ws = self._workspaces[shape] = Workspace(shape)
         return ws
@@ -217,9 +218,12 @@ class _GridAStar(BasePlanner):
         Lraw = L
         if g.data[Lraw, iy, ix]:
             dist = g.nearest_free_distance(Lraw, iy, ix)
+            where = f"at {g.levels[Lraw]:g} m"
+            if Lraw == 0 and g.meta.get("raster_vertical") == "band":
+                where = f"at or below {g.levels[0]:g} m"
             return PlanningError(
-                f"{what} ({p[0]:g}, {p[1]:g}, {p[2]:g}) is inside an obstacle at "
-                f"{g.levels[Lraw]:g} m; the nearest free cell is {dist:.1f} m away")
+                f"{what} ({p[0]:g}, {p[1]:g}, {p[2]:g}) is inside an obstacle {where}; the "
+                f"nearest free cell is {dist:.1f} m away")
         restricted = g.with_data(prep.blocked.astype(bool))
         dist = restricted.nearest_free_distance(L, iy, ix)
         rule = (f"the {prep.margin_m:g} m margin" if prep.certified
@@ -237,12 +241,11 @@ class _GridAStar(BasePlanner):
 
         ws = self._workspace(prep.shape)
         levels = np.asarray(prep.grid.levels, dtype=np.float64)
-        t0 = time.perf_counter()
         cost, exp, path = ws.search(
             prep.blocked, prep.between, prep.grid.resolution, levels, (L0, *c0), (L1, *c1),
             HEURISTICS[self.config["heuristic"]], float(self.config["weight"]),
             bool(self.config["corner_cutting"]), three_d)
-        return cost, exp, path, (time.perf_counter() - t0) * 1e3
+        return cost, exp, path, ws.last_search_ms
 
     def _route(self, prep: PreparedGrid, start: Point3, goal: Point3, path: np.ndarray
                ) -> list[Point3]:

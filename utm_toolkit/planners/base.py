@@ -231,9 +231,8 @@ class Option:
                 raise InputError(f"{where}: {value} is below the minimum {self.min}")
             if self.max is not None and value > self.max:
                 raise InputError(f"{where}: {value} is above the maximum {self.max}")
-        elif self.type is str:
-            if not isinstance(value, str):
-                raise InputError(f"{where}: expected a string, got {value!r}")
+        elif self.type is str and not isinstance(value, str):
+            raise InputError(f"{where}: expected a string, got {value!r}")
         if self.choices is not None and value not in self.choices:
             raise InputError(
                 f"{where}: {value!r} is not one of {', '.join(map(str, self.choices))}"

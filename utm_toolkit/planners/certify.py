@@ -103,7 +103,7 @@ def _no_fly_violation(world, problem: Problem, pts: np.ndarray):  # type: ignore
         return None
     from ..geometry.world import no_fly_columns
 
-    cols = no_fly_columns(world, np.flatnonzero(mask))
+    cols = no_fly_columns(world, [int(i) for i in np.flatnonzero(mask)])
     d = cols.route_building_clearance(pts, cutoff_m=1.0)
     j = int(np.argmin(d))
     if d[j] < -TOL_M:  # strictly inside the column: flying over (or through) it

@@ -46,7 +46,7 @@ def _is_planner_class(obj: Any) -> bool:
     return (
         isinstance(obj, type)
         and isinstance(getattr(obj, "name", None), str)
-        and bool(obj.name)
+        and bool(getattr(obj, "name", ""))
         and isinstance(getattr(obj, "options", None), tuple)
         and callable(getattr(obj, "plan", None))
     )
@@ -56,7 +56,8 @@ def _is_planner_class(obj: Any) -> bool:
 def _load() -> tuple[dict[str, PlannerEntry], tuple[RegistryProblem, ...]]:
     entries: dict[str, PlannerEntry] = {}
     problems: list[RegistryProblem] = []
-    eps = sorted(md.entry_points(group=GROUP), key=lambda e: (e.dist.name if e.dist else "", e.name))
+    eps = sorted(md.entry_points(group=GROUP),
+                 key=lambda e: (e.dist.name if e.dist else "", e.name))
     # Our own distribution first, so a plugin cannot shadow a built-in name.
     eps.sort(key=lambda e: 0 if (e.dist and e.dist.name == "utm-toolkit") else 1)
     for ep in eps:
@@ -66,7 +67,8 @@ def _load() -> tuple[dict[str, PlannerEntry], tuple[RegistryProblem, ...]]:
         try:
             obj = ep.load()
         except Exception as exc:  # a plugin's import failure must not break the others
-            problems.append(RegistryProblem(label, dist, f"import failed: {type(exc).__name__}: {exc}"))
+            problems.append(
+                RegistryProblem(label, dist, f"import failed: {type(exc).__name__}: {exc}"))
             continue
         classes: list[Any]
         if _is_planner_class(obj):
@@ -75,7 +77,8 @@ def _load() -> tuple[dict[str, PlannerEntry], tuple[RegistryProblem, ...]]:
             try:
                 classes = list(obj())
             except Exception as exc:
-                problems.append(RegistryProblem(label, dist, f"provider failed: {type(exc).__name__}: {exc}"))
+                problems.append(
+                    RegistryProblem(label, dist, f"provider failed: {type(exc).__name__}: {exc}"))
                 continue
         else:
             problems.append(RegistryProblem(
@@ -84,7 +87,8 @@ def _load() -> tuple[dict[str, PlannerEntry], tuple[RegistryProblem, ...]]:
         for cls in classes:
             if not _is_planner_class(cls):
                 problems.append(RegistryProblem(
-                    label, dist, f"{cls!r} is not a planner class (needs `name`, `options`, `plan`)"))
+                    label, dist,
+                    f"{cls!r} is not a planner class (needs `name`, `options`, `plan`)"))
                 continue
             name = cls.name
             if name != ep.name and len(classes) == 1:
