@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
@@ -35,6 +36,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--out", metavar="DIR",
                    help="write route.json, trajectory.csv and flight.json into DIR")
     g.add_argument("--json", action="store_true", help="print one JSON object of metrics")
+    g.add_argument("--view", action="store_true",
+                   help="show the route and the flown drone in the browser")
     p.set_defaults(func=_cmd_simulate)
 
 
@@ -75,10 +78,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                          args.integrator)
     result, problem = run_plan_from_args(args)
     if not result.solved:
-        raise InputError(
-            f"planner {result.planner!r} found no route ({result.status})"
-            + (f": {result.message}" if result.message else "")
-        )
+        print(f"utm simulate: no route to fly: planner {result.planner!r} returned "
+              f"{result.status}" + (f" ({result.message})" if result.message else ""),
+              file=sys.stderr)
+        return 1
     flight = fly(
         result, vehicle, world=getattr(problem, "world", None),
         margin_m=getattr(problem, "margin_m", None), wind=args.wind, gust_m_s=args.gust,
@@ -100,4 +103,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(format_flight(flight))
         if args.out:
             print(f"wrote          {Path(args.out) / 'route.json'}, trajectory.csv, flight.json")
+    if args.view:
+        from .viz import show
+
+        show(world=problem.world, grid=problem.grid, routes=[result], flight=flight,
+             margin_m=problem.margin_m, serve=True)
     return 0

@@ -1,7 +1,7 @@
-"""`make demo`: the paper reproduced, one route planned, flown and shown.
+"""`make demo`: the paper reproduced, routes planned and certified, one flown, all shown.
 
-Each step runs the same `utm` commands a user would type; steps whose issue has not landed
-are reported and skipped, not faked.
+Each step is the `utm` command a user would type, printed before it runs. Outputs go to
+``out/demo/``; the last line names the HTML scene to open in a browser.
 """
 
 from __future__ import annotations
@@ -17,22 +17,49 @@ def _run(args: list[str]) -> int:
     print(f"\n$ utm {shlex.join(args)}", flush=True)
     status = utm(args)
     sys.stdout.flush()
+    sys.stderr.flush()
+    if status != 0:
+        print(f"(exit status {status})", flush=True)
     return status
 
 
 def main() -> int:
-    from .paper import paper_maps_dir
+    from .paper import paper_maps_dir, paper_world_path
 
-    out = Path("out/demo")
+    out = Path("out/demo").resolve()
     out.mkdir(parents=True, exist_ok=True)
-    maps = str(paper_maps_dir())
-    failures = 0
-    failures += _run(["reproduce-paper", "--maps", maps, "--figures", str(out / "figures")]) != 0
-    start, goal = "-97.5,97.5,0", "80,-65,0"
-    failures += _run(["plan", "--world", maps, "--start", start, "--goal", goal,
-                      "--planner", "astar3d", "--heuristic", "octile", "--margin", "5"]) != 0
+    maps, world = str(paper_maps_dir()), str(paper_world_path())
+    # Two of the paper's landing sites: its start corner, and a court in the south-east.
+    # (The issue's example goal (80, -65) lies inside a 40 m building of city2.world that
+    # the 55..115 m maps cannot show; certification against the world rejects it.)
+    start, goal = "-97.5,97.5,0", "65,-75,0"
+    steps = [
+        ["reproduce-paper", "--maps", maps, "--figures", str(out / "figures")],
+        ["plan", "--world", maps, "--start", start, "--goal", goal, "--planner", "astar3d",
+         "--paper-inflation", "5", "--reduce", "5"],
+        ["plan", "--world", world, "--start", start, "--goal", goal, "--planner", "astar3d",
+         "--heuristic", "octile", "--margin", "3"],
+        ["world", "info", world],
+        ["simulate", "--world", world, "--start", start, "--goal", goal, "--planner",
+         "astar3d", "--heuristic", "octile", "--margin", "3", "--out", str(out / "flight")],
+        ["compare", "--world", world, "--planners", "astar2d,astar3d:heuristic=octile,"
+         "thetastar,rrtconnect,bitstar", "--pairs", "4", "--runs", "2", "--seed", "1",
+         "--margin", "3", "--time-budget", "1", "--out", str(out / "compare"),
+         "--no-progress"],
+        ["view", "--world", world, "--routes", str(out / "flight" / "route.json"),
+         "--flight", str(out / "flight" / "trajectory.csv"), "--margin", "3",
+         "--html", str(out / "scene.html"), "--png", str(out / "scene.png")],
+    ]
+    failures = sum(_run(s) != 0 for s in steps)
+    print(f"\nscene: {out / 'scene.html'}  (open it in a browser; no server needed)")
+    print(f"figures: {out / 'figures'}, comparison: {out / 'compare'}, flight: {out / 'flight'}")
     return 1 if failures else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    import os
+
+    os._exit(status)  # skip OMPL's nanobind leak report at interpreter exit

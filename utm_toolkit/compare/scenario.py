@@ -70,13 +70,10 @@ def _grid_of(source: Any) -> OccupancyGrid:
 
     if isinstance(source, OccupancyGrid):
         return source
-    from ..geometry.raster import rasterize
+    from ..planners.astar_grid import world_planning_grid
 
-    xmin, ymin, _, xmax, ymax, _ = source.bounds
-    area = max((xmax - xmin) * (ymax - ymin), 1.0)
-    res = max(1.0, math.ceil(math.sqrt(area / 1.0e6) * 2) / 2)
-    levels = tuple(source.levels) or (55.0, 65.0, 75.0, 85.0, 95.0, 105.0, 115.0)
-    return rasterize(source, levels, res)
+    # the grid planners' own raster, so a drawn pair is one they accept too
+    return world_planning_grid(source)
 
 
 def effective_margin(source: Any, margin_m: float, regulation: str | None) -> float:

@@ -21,13 +21,16 @@ import math
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from ..errors import PlanningError
 from ..geometry.grid import OccupancyGrid, check_allocation
 from .base import NO_PATH, SOLVED, BasePlanner, Option, PlanResult, Point3, Problem
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..geometry.world import World
 
 _GROUND_TOL_M = 1e-6
 
@@ -84,6 +87,29 @@ def prepare_grid(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
                         certified, float(margin_m), ms)
 
 
+def auto_resolution(world: World) -> float:
+    """Cell size (m) for rasterising a world: 1 m, coarser so a level stays near 1M cells."""
+    xmin, ymin, _, xmax, ymax, _ = world.bounds
+    area = max((xmax - xmin) * (ymax - ymin), 1.0)
+    return max(1.0, math.ceil(math.sqrt(area / 1.0e6) * 2) / 2)
+
+
+def world_planning_grid(world: World, resolution_m: float = 0.0, *, paper: bool = False
+                        ) -> OccupancyGrid:
+    """The occupancy grid grid planners search on a World (``resolution_m <= 0``: automatic).
+
+    With a margin the grid must hold, at each level, every building that reaches the band
+    between neighbouring levels (and at level 0 everything below it), since that is what
+    :meth:`OccupancyGrid.clearance_mask` assumes (``vertical="band"``); the paper's protocol
+    uses the 2D-map plugin's cross-sections instead.
+    """
+    from ..geometry.raster import rasterize
+
+    res = float(resolution_m) if resolution_m > 0 else auto_resolution(world)
+    levels = tuple(world.levels) or (55.0, 65.0, 75.0, 85.0, 95.0, 105.0, 115.0)
+    return rasterize(world, levels, res, vertical="section" if paper else "band")
+
+
 def _simplify(points: list[Point3]) -> list[Point3]:
     """Drop repeated points and interior points of straight runs (length unchanged)."""
     out: list[Point3] = []
@@ -135,25 +161,14 @@ class _GridAStar(BasePlanner):
     def _grid_for(self, problem: Problem) -> OccupancyGrid:
         if problem.grid is not None:
             return problem.grid
-        from ..geometry.raster import rasterize  # geometry issue
-
         world = problem.world
         assert world is not None
-        res = float(self.config["resolution_m"])
-        if res <= 0:
-            xmin, ymin, _, xmax, ymax, _ = world.bounds
-            area = max((xmax - xmin) * (ymax - ymin), 1.0)
-            res = max(1.0, math.ceil(math.sqrt(area / 1.0e6) * 2) / 2)
-        levels = tuple(world.levels) or (55.0, 65.0, 75.0, 85.0, 95.0, 105.0, 115.0)
-        # With a margin the grid must hold, at each level, every building that reaches the
-        # band between neighbouring levels (and at level 0 everything below it): that is what
-        # clearance_mask assumes. The paper's protocol uses the plugin's cross-sections.
-        vertical = "section" if self.config["paper_inflation"] >= 0 else "band"
-        key = ("raster", id(world), res, levels, vertical)
+        paper = self.config["paper_inflation"] >= 0
+        key = ("raster", id(world), self.config["resolution_m"], paper)
         cached = self._prepared.get(key)
         if cached is not None:
             return cached.grid
-        grid = rasterize(world, levels, res, vertical=vertical)
+        grid = world_planning_grid(world, self.config["resolution_m"], paper=paper)
         self._remember(key, PreparedGrid(grid, np.zeros(0, np.uint8), np.zeros(0, np.uint8),
                                          False, 0.0, 0.0))
         return grid
