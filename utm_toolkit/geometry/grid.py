@@ -249,8 +249,25 @@ class OccupancyGrid:
             if gap >= R:
                 continue
             r = math.sqrt(R * R - gap * gap)
-            acc |= _dilate_squares(layer, r / self.resolution)
+            acc |= self._dilated(Lp, r)
         return acc
+
+    def square_distance(self, level: int) -> np.ndarray:
+        """Distance (m) from each cell centre of ``level`` to the nearest occupied cell's
+        closed square (0 inside one, ``inf`` when the level is empty). Cached per level."""
+        cache = self.__dict__.setdefault("_square_distance_cache", {})
+        out = cache.get(level)
+        if out is None:
+            out = cache[level] = _square_distance(self.data[level]) * self.resolution
+            out.flags.writeable = False
+        return out  # type: ignore[no-any-return]
+
+    def _dilated(self, level: int, r_m: float) -> np.ndarray:
+        """Cells of ``level`` whose centre lies strictly within ``r_m`` of an occupied
+        cell's closed square (the occupied cells themselves when ``r_m <= 0``)."""
+        if r_m <= 0:
+            return self.data[level]
+        return self.square_distance(level) < r_m
 
     def inflate(self, margin_m: float, *, segment_slack_m: float | None = None) -> OccupancyGrid:
         """Restrict every cell whose centre may lie closer than ``margin_m`` (+ slack) to an
@@ -290,6 +307,27 @@ class OccupancyGrid:
                 f"x in [{xmin:g}, {xmax:g}) and y in [{ymin:g}, {ymax:g}) m"
             )
         return iy, ix
+
+
+def _square_distance(mask: np.ndarray) -> np.ndarray:
+    """Exact distance (cell units) from each cell centre to the union of the closed unit
+    squares of the occupied cells.
+
+    The point of a square nearest to a cell centre has coordinates that are integers or
+    half-integers (each is the centre's own or the square's edge), so the exact distance is
+    the Euclidean distance transform on the half-cell lattice, read at the cell centres.
+    """
+    from ._edt import sq_edt
+
+    ny, nx = mask.shape
+    if not mask.any():
+        return np.full((ny, nx), np.inf)
+    fine = np.zeros((2 * ny + 1, 2 * nx + 1), dtype=bool)
+    # an occupied cell covers the 3x3 half-lattice points of its closed square
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            fine[dy:dy + 2 * ny:2, dx:dx + 2 * nx:2] |= mask
+    return np.sqrt(sq_edt(fine)[1::2, 1::2]) * 0.5
 
 
 def _dilate_squares(mask: np.ndarray, r_cells: float) -> np.ndarray:

@@ -43,8 +43,11 @@ class PreparedGrid:
     blocked: np.ndarray  # [L, iy, ix] uint8, 1 = node forbidden
     between: np.ndarray  # [L, iy, ix] for L in 0..nl-2 (level change L<->L+1), or empty
     certified: bool  # True when derived from a margin (not the paper's protocol)
-    margin_m: float
+    margin_m: float  # the largest margin of any component
     prep_ms: float
+    #: (occupancy, margin) pairs whose restrictions are OR-ed: one per distinct margin when
+    #: buildings have their own (regulation) margins, else just (grid, margin_m)
+    components: tuple[tuple[OccupancyGrid, float], ...] = ()
     _columns: dict[tuple[float, float], np.ndarray] = field(default_factory=dict)
 
     def column_mask(self, lo_m: float, hi_m: float) -> np.ndarray:
@@ -52,7 +55,7 @@ class PreparedGrid:
         key = (round(lo_m, 6), round(hi_m, 6))
         m = self._columns.get(key)
         if m is None:
-            m = self._columns[key] = self.grid.clearance_mask(lo_m, hi_m, self.margin_m)
+            m = self._columns[key] = _restricted(self.components, lo_m, hi_m)
         return m
 
     @property
@@ -60,9 +63,22 @@ class PreparedGrid:
         return self.grid.shape
 
 
+def _restricted(components: tuple[tuple[OccupancyGrid, float], ...], lo_m: float,
+                hi_m: float) -> np.ndarray:
+    out = components[0][0].clearance_mask(lo_m, hi_m, components[0][1])
+    for g, m in components[1:]:
+        out |= g.clearance_mask(lo_m, hi_m, m)
+    return out
+
+
 def prepare_grid(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
-                 paper_inflation: int = -1, three_d: bool = True) -> PreparedGrid:
-    """Restrictions for searching ``grid`` with a margin (or the paper's inflation)."""
+                 paper_inflation: int = -1, three_d: bool = True,
+                 components: tuple[tuple[OccupancyGrid, float], ...] = ()) -> PreparedGrid:
+    """Restrictions for searching ``grid`` with a margin (or the paper's inflation).
+
+    ``components`` (occupancy, margin) pairs, on the same frame as ``grid``, give buildings
+    their own margins: a cell is restricted when any component restricts it.
+    """
     t0 = time.perf_counter()
     nl, ny, nx = grid.shape
     check_allocation(nl * ny * nx * 30.0, f"A* on a {nl}x{ny}x{nx} grid")
@@ -71,20 +87,44 @@ def prepare_grid(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
         blocked = g.data.astype(np.uint8)
         between = np.zeros((0, 0, 0), np.uint8)
         certified = False
+        comps: tuple[tuple[OccupancyGrid, float], ...] = ((g, 0.0),)
     else:
         g = grid.reduce(reduce)
-        blocked = np.stack([g.clearance_mask(h, h, margin_m) for h in g.levels]).astype(np.uint8)
+        comps = tuple((c.reduce(reduce), float(m)) for c, m in components) or ((g, margin_m),)
+        margin_m = max(m for _, m in comps)
+        blocked = np.stack([_restricted(comps, h, h) for h in g.levels]).astype(np.uint8)
         if three_d and g.n_levels > 1:
             between = np.stack([
-                g.clearance_mask(g.levels[L], g.levels[L + 1], margin_m)
-                for L in range(g.n_levels - 1)
+                _restricted(comps, g.levels[L], g.levels[L + 1]) for L in range(g.n_levels - 1)
             ]).astype(np.uint8)
         else:
             between = np.zeros((0, 0, 0), np.uint8)
         certified = True
     ms = (time.perf_counter() - t0) * 1e3
     return PreparedGrid(g, np.ascontiguousarray(blocked), np.ascontiguousarray(between),
-                        certified, float(margin_m), ms)
+                        certified, float(margin_m), ms, comps)
+
+
+def regulation_components(world: World, grid: OccupancyGrid, margin_m: float,
+                          regulation: str, resolution_m: float
+                          ) -> tuple[tuple[OccupancyGrid, float], ...]:
+    """One (occupancy, margin) component per distinct per-building margin of a regulation,
+    plus the no-fly elements as columns up to the ceiling (they may not be overflown)."""
+    from ..geometry.regulations import get_profile
+    from ..geometry.world import no_fly_columns
+
+    margins = world.building_margins(margin_m, regulation)
+    prof = get_profile(regulation)
+    nofly = np.array([prof.is_no_fly(b.kind) for b in world.buildings], dtype=bool)
+    comps: list[tuple[OccupancyGrid, float]] = []
+    res = grid.resolution
+    for m in sorted(set(margins[~nofly].tolist())):
+        idx = [int(i) for i in np.flatnonzero((margins == m) & ~nofly)]
+        comps.append((world_planning_grid(world.subset(idx), res), float(m)))
+    if nofly.any():
+        cols = no_fly_columns(world, [int(i) for i in np.flatnonzero(nofly)])
+        comps.append((world_planning_grid(cols, res), float(margin_m)))
+    return tuple(comps)
 
 
 def auto_resolution(world: World) -> float:
@@ -154,10 +194,24 @@ class _GridAStar(BasePlanner):
 
     def __init__(self, **opts: Any) -> None:
         super().__init__(**opts)
-        self._prepared: OrderedDict[tuple, PreparedGrid] = OrderedDict()
+        # caches keyed by the id of a grid or world; each entry keeps that object too and is
+        # used only while it is the same object (an id can be reused after collection)
+        self._cache: OrderedDict[tuple, tuple[object, Any]] = OrderedDict()
         self._workspaces: dict[tuple[int, int, int], Any] = {}
 
     # ---------------------------------------------------------------- preparation
+    def _cached(self, key: tuple, anchor: object) -> Any:
+        hit = self._cache.get(key)
+        if hit is None or hit[0] is not anchor:
+            return None
+        self._cache.move_to_end(key)
+        return hit[1]
+
+    def _remember(self, key: tuple, anchor: object, value: Any) -> None:
+        self._cache[key] = (anchor, value)
+        while len(self._cache) > 8:
+            self._cache.popitem(last=False)
+
     def _grid_for(self, problem: Problem) -> OccupancyGrid:
         if problem.grid is not None:
             return problem.grid
@@ -165,37 +219,32 @@ class _GridAStar(BasePlanner):
         assert world is not None
         paper = self.config["paper_inflation"] >= 0
         key = ("raster", id(world), self.config["resolution_m"], paper)
-        cached = self._prepared.get(key)
-        if cached is not None:
-            return cached.grid
-        grid = world_planning_grid(world, self.config["resolution_m"], paper=paper)
-        self._remember(key, PreparedGrid(grid, np.zeros(0, np.uint8), np.zeros(0, np.uint8),
-                                         False, 0.0, 0.0))
-        return grid
-
-    def _remember(self, key: tuple, value: PreparedGrid) -> None:
-        self._prepared[key] = value
-        while len(self._prepared) > 8:
-            self._prepared.popitem(last=False)
-
-    def _margin(self, problem: Problem) -> float:
-        if problem.regulation and problem.world is not None:
-            m = problem.world.building_margins(problem.margin_m, problem.regulation)
-            return float(np.max(m)) if len(m) else problem.margin_m
-        return problem.margin_m
+        grid = self._cached(key, world)
+        if grid is None:
+            grid = world_planning_grid(world, self.config["resolution_m"], paper=paper)
+            self._remember(key, world, grid)
+        return grid  # type: ignore[no-any-return]
 
     def prepare(self, problem: Problem) -> PreparedGrid:
         grid = self._grid_for(problem)
-        margin = self._margin(problem)
-        key = (id(grid), margin, self.config["reduce"], self.config["paper_inflation"],
-               self.three_d)
-        prep = self._prepared.get(key)
-        if prep is None or prep.grid.source != grid.source:
+        key = ("prepared", id(grid), problem.margin_m, problem.regulation,
+               self.config["reduce"], self.config["paper_inflation"], self.three_d)
+        prep = self._cached(key, grid)
+        if prep is None:
+            comps: tuple[tuple[OccupancyGrid, float], ...] = ()
+            margin = problem.margin_m
+            if problem.regulation and problem.world is not None and problem.world.buildings:
+                if problem.grid is None and self.config["paper_inflation"] < 0:
+                    comps = regulation_components(problem.world, grid, problem.margin_m,
+                                                  problem.regulation, grid.resolution)
+                else:  # a given grid cannot tell buildings apart: the largest margin for all
+                    margin = float(np.max(problem.world.building_margins(
+                        problem.margin_m, problem.regulation)))
             prep = prepare_grid(grid, margin, reduce=self.config["reduce"],
                                 paper_inflation=self.config["paper_inflation"],
-                                three_d=self.three_d)
-            self._remember(key, prep)
-        return prep
+                                three_d=self.three_d, components=comps)
+            self._remember(key, grid, prep)
+        return prep  # type: ignore[no-any-return]
 
     def _workspace(self, shape: tuple[int, int, int]) -> Any:
         from ._astar_core import Workspace, warm_up
