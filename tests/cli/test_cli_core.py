@@ -122,3 +122,26 @@ def test_reproduce_paper_json_rows_for_given_goals() -> None:
 def test_reproduce_paper_bad_goals() -> None:
     r = utm("reproduce-paper", "--goals", "0,10;99,1")
     assert r.returncode == 2 and "must be in 0..39" in r.stderr
+
+
+def test_reduction_that_does_not_divide_the_grid_is_padded_and_said(tmp_path: Path) -> None:
+    np.save(tmp_path / "g.npy", np.zeros((1, 22, 23), bool))
+    r = utm("plan", "--world", str(tmp_path / "g.npy"), "--resolution", "1", "--origin", "0,0",
+            "--levels", "60", "--start", "0.5,0.5,0", "--goal", "7.5,7.5,0", "--reduce", "5",
+            "--json")
+    assert r.returncode == 0, r.stderr
+    obj = json.loads(r.stdout)
+    assert obj["status"] == "solved"
+    assert "2 column(s) on the east and 3 row(s) on the north edge were padded" in obj["message"]
+
+
+def test_grid_too_large_for_memory_is_refused_before_allocating(tmp_path: Path) -> None:
+    # a .npy header announcing 100 x 100000 x 100000 cells (1 TB), with no data behind it
+    p = tmp_path / "huge.npy"
+    with open(p, "wb") as fh:
+        np.lib.format.write_array_header_1_0(
+            fh, {"descr": "|b1", "fortran_order": False, "shape": (100, 100000, 100000)})
+    r = utm("plan", "--world", str(p), "--resolution", "1", "--origin", "0,0", "--levels",
+            "55:1045:10", "--start", "0.5,0.5,0", "--goal", "7.5,7.5,0")
+    assert r.returncode == 2
+    assert "needs about 1000.0 GB" in r.stderr and "Traceback" not in r.stderr

@@ -150,6 +150,15 @@ def world_planning_grid(world: World, resolution_m: float = 0.0, *, paper: bool 
     return rasterize(world, levels, res, vertical="section" if paper else "band")
 
 
+def _padding_note(prep: PreparedGrid) -> str:
+    pad = prep.grid.meta.get("reduce_padding")
+    if not pad:
+        return ""
+    k = prep.grid.meta.get("reduce_factor")
+    return (f"the grid is not a multiple of --reduce {k}: {pad[1]} column(s) on the east and "
+            f"{pad[0]} row(s) on the north edge were padded as occupied")
+
+
 def _simplify(points: list[Point3]) -> list[Point3]:
     """Drop repeated points and interior points of straight runs (length unchanged)."""
     out: list[Point3] = []
@@ -329,7 +338,8 @@ class _GridAStar(BasePlanner):
         info = dict(info, prep_ms=prep.prep_ms, grid_shape=list(prep.shape),
                     cell_m=prep.grid.resolution, protocol="margin" if prep.certified else "paper")
         return self.result(problem, SOLVED, waypoints=tuple(pts), length_m=route_length(pts),
-                           time_ms=search_ms, expansions=expansions, info=info)
+                           time_ms=search_ms, expansions=expansions, info=info,
+                           message=_padding_note(prep))
 
 
 class AStar3D(_GridAStar):
