@@ -91,6 +91,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"utm {args.command}: interrupted", file=sys.stderr)
         status = 130
+    except BrokenPipeError:  # e.g. `utm regulations | head`: the reader left, not an error
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        status = 0
     return status
 
 
