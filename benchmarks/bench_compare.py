@@ -31,4 +31,50 @@ def run(quick: bool = False) -> str:
         lines.append(f"{cfg:<28} {int(r.solved):>4d} {r.time_median_ms:>9.2f} "
                      f"{r.time_median_ms / ref_t:>9.1f} {r.length_median_m:>9.1f} "
                      f"{r.length_median_m / ref_l:>9.3f}")
+    return "\n".join(lines) + "\n\n" + bench_thetastar(quick)
+
+
+def bench_thetastar(quick: bool = False) -> str:
+    """Per-query search time of Theta* / Lazy Theta* against astar3d on the paper's 1 m maps
+    (margin 2 m, one planner instance each, so grids and workspaces are prepared once):
+    medians over the same queries and their ratios, measured in one run."""
+    import statistics
+
+    from utm_toolkit.compare import random_pairs
+    from utm_toolkit.geometry.occupancy import load_grid
+    from utm_toolkit.paper import paper_maps_dir
+    from utm_toolkit.planners.base import Problem
+    from utm_toolkit.planners.registry import available, make_planner
+
+    grid = load_grid(paper_maps_dir())
+    pairs = random_pairs(grid, 4 if quick else 20, seed=11, margin_m=2.0)
+    problems = [Problem(start=s, goal=g, grid=grid, margin_m=2.0) for s, g in pairs]
+    configs: list[tuple[str, dict]] = [("astar3d", {})]
+    have = available()
+    for name in ("lazythetastar", "thetastar"):
+        if name in have:
+            configs += [(name, {}), (name, {"landing_bound": True}), (name, {"mode": "2d"}),
+                        (name, {"mode": "2d", "landing_bound": True})]
+    rows = []
+    for name, opts in configs:
+        planner = make_planner(name, **opts)
+        planner.plan(problems[0])  # warm-up: compile/load kernels, prepare the grid
+        times, lengths, exps = [], [], []
+        for prob in problems:
+            r = planner.plan(prob)
+            if r.solved:
+                times.append(r.time_ms)
+                lengths.append(r.length_m)
+                exps.append(r.expansions or 0)
+        label = name + "".join(f" {k}={v}" for k, v in opts.items())
+        rows.append((label, len(times), statistics.median(times), statistics.median(lengths),
+                     statistics.median(exps)))
+    ref_t, ref_l = rows[0][2], rows[0][3]
+    lines = [f"Theta* kernels, paper maps 7x200x200 @ 1 m, {len(problems)} random ground "
+             "pairs, margin 2 m (search time per query)",
+             f"{'planner':<36} {'ok':>4} {'time ms':>9} {'x astar3d':>9} {'length m':>9} "
+             f"{'x astar3d':>9} {'expansions':>10}"]
+    for label, ok, t, length, e in rows:
+        lines.append(f"{label:<36} {ok:>4d} {t:>9.2f} {t / ref_t:>9.1f} {length:>9.1f} "
+                     f"{length / ref_l:>9.3f} {e:>10.0f}")
     return "\n".join(lines)

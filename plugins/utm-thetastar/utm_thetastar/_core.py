@@ -1,14 +1,19 @@
 """Numba kernels: supercover line of sight and (Lazy) Theta* over a stack of flight levels.
 
+:func:`segment_free` and :func:`line_of_sight` are the reference line-of-sight tests on
+``[iy, ix]`` masks; the planners run :func:`theta_star_ws` on padded flat copies of the masks
+with a :class:`Workspace` reused across queries (see the note above it).
+
 Horizontal coordinates are in cell units (cell ``(iy, ix)`` covers ``[ix, ix+1] x [iy, iy+1]``,
 its centre is ``(ix + 0.5, iy + 0.5)``); altitudes are metres; costs are metres.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
+import time
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -82,23 +87,7 @@ def line_of_sight(level_block: np.ndarray, slab_block: np.ndarray, heights: np.n
     return True
 
 
-@njit(cache=True)
-def _pos(n: int, ny: int, nx: int, sc: int, sx: float, sy: float, gc: int, gx: float,
-         gy: float) -> tuple[int, float, float]:
-    """(level, x, y) of node ``n``: the exact start/goal point in their cells, else the centre."""
-    per = ny * nx
-    lv = n // per
-    c = n - lv * per
-    if c == sc:
-        return lv, sx, sy
-    if c == gc:
-        return lv, gx, gy
-    iy = c // nx
-    ix = c - iy * nx
-    return lv, ix + 0.5, iy + 0.5
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dist(l1: int, x1: float, y1: float, l2: int, x2: float, y2: float, heights: np.ndarray,
           res: float) -> float:
     dx = (x2 - x1) * res
@@ -107,98 +96,266 @@ def _dist(l1: int, x1: float, y1: float, l2: int, x2: float, y2: float, heights:
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+# ---------------------------------------------------------------- padded, workspace kernels
+# The search runs on flat arrays padded by one blocked cell on every side (levels too), so
+# neighbour and line-of-sight loops need no bounds checks: node ``n = (L * nyp + y) * nxp + x``
+# with padded indices (``L = level + 1``, ``y = iy + 1``, ``x = ix + 1``). Node order is the
+# unpadded order, so ties in the open list (equal f, smaller node first) break as before.
+# Positions stay in unpadded cell units and every float expression is the one of the
+# reference kernels above, so routes are bit-for-bit those of the original implementation.
+
+SOLVED_CODE, NO_PATH_CODE, TIMEOUT_CODE = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def _seg_free_p(mask: np.ndarray, base: int, nxp: int, nyp: int, x1: float, y1: float,
+                x2: float, y2: float) -> bool:
+    """:func:`segment_free` on a padded flat mask; ``base`` is the flat index of unpadded
+    cell (0, 0) of the level (or slab). Same arithmetic, so the same cells are tested; the
+    walk stops at the first blocked one."""
+    if x1 > x2:
+        x1, y1, x2, y2 = x2, y2, x1, y1
+    dx = x2 - x1
+    i0 = math.ceil(x1 - EPS) - 1
+    i1 = math.floor(x2 + EPS)
+    if i0 < -1 or i1 > nxp - 2:
+        return False  # leaves the grid (the reference tests out-of-grid cells as blocked)
+    slope_ok = dx > 0.0
+    for i in range(i0, i1 + 1):
+        xa = max(float(i), x1)
+        xb = min(float(i + 1), x2)
+        if xa > xb:
+            xa = min(max(xa, x1), x2)
+            xb = xa
+        if slope_ok:
+            ya = y1 + (xa - x1) * (y2 - y1) / dx
+            yb = y1 + (xb - x1) * (y2 - y1) / dx
+        else:
+            ya = y1
+            yb = y2
+        lo = min(ya, yb)
+        hi = max(ya, yb)
+        j0 = math.ceil(lo - EPS) - 1
+        j1 = math.floor(hi + EPS)
+        if j0 < -1 or j1 > nyp - 2:
+            return False
+        k = base + j0 * nxp + i
+        for _ in range(j0, j1 + 1):
+            if mask[k]:
+                return False
+            k += nxp
+    return True
+
+
 @njit(cache=True)
-def theta_star(level_block: np.ndarray, slab_block: np.ndarray, heights: np.ndarray,
-               res: float, sx: float, sy: float, gx: float, gy: float, gz: float,
-               start_cost: np.ndarray, goal_cost: np.ndarray, vertical: bool,
-               lazy: bool) -> tuple[np.ndarray, float, int]:
-    """Theta* (or Lazy Theta*) from the start column to the goal column.
+def segment_free_padded(maskp: np.ndarray, x1: float, y1: float, x2: float, y2: float
+                        ) -> bool:
+    """:func:`segment_free` on a mask padded by one blocked cell (``[ny + 2, nx + 2]``):
+    the kernel the planners use, exposed for the property tests."""
+    nyp, nxp = maskp.shape
+    return _seg_free_p(maskp.reshape(-1), nxp + 1, nxp, nyp, x1, y1, x2, y2)
+
+
+@njit(cache=True, inline="always")
+def _los_p(lvl: np.ndarray, slab: np.ndarray, nxyp: int, nxp: int, nyp: int,
+           heights: np.ndarray, l1: int, x1: float, y1: float, l2: int, x2: float,
+           y2: float) -> bool:
+    """:func:`line_of_sight` on padded flat masks (``slab`` level L = between L and L+1)."""
+    if l1 == l2:
+        return _seg_free_p(lvl, l1 * nxyp + nxp + 1, nxp, nyp, x1, y1, x2, y2)
+    if l1 > l2:
+        l1, x1, y1, l2, x2, y2 = l2, x2, y2, l1, x1, y1
+    total = heights[l2] - heights[l1]
+    for k in range(l1, l2):
+        ta = (heights[k] - heights[l1]) / total
+        tb = (heights[k + 1] - heights[l1]) / total
+        xa = x1 + ta * (x2 - x1)
+        ya = y1 + ta * (y2 - y1)
+        xb = x1 + tb * (x2 - x1)
+        yb = y1 + tb * (y2 - y1)
+        if not _seg_free_p(slab, k * nxyp + nxp + 1, nxp, nyp, xa, ya, xb, yb):
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _heur(lv: int, x: float, y: float, gx: float, gy: float, gz: float,
+          heights: np.ndarray, res: float, land_z: float, land_leg: float) -> float:
+    dx = (gx - x) * res
+    dy = (gy - y) * res
+    if land_leg > 0.0:
+        # Landing bound: the route ends with a vertical leg of at least land_leg metres
+        # from a level at or above land_z (straight-line to that point, then down):
+        # admissible and tighter than the straight line to the goal.
+        dz = land_z - heights[lv]
+        return math.sqrt(dx * dx + dy * dy + dz * dz) + land_leg
+    dz = gz - heights[lv]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, inline="always")
+def _less(fa: float, na: int, fb: float, nb: int) -> bool:
+    # the order of heapq on (f, node) tuples
+    return fa < fb or (fa == fb and na < nb)
+
+
+@njit(cache=True)
+def _push(hf: np.ndarray, hn: np.ndarray, size: int, f: float, n: int) -> None:
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if not _less(f, n, hf[p], hn[p]):
+            break
+        hf[i] = hf[p]
+        hn[i] = hn[p]
+        i = p
+    hf[i] = f
+    hn[i] = n
+
+
+@njit(cache=True)
+def _pop(hf: np.ndarray, hn: np.ndarray, size: int) -> tuple[float, int]:
+    top_f = hf[0]
+    top_n = hn[0]
+    size -= 1
+    f = hf[size]
+    n = hn[size]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size and _less(hf[c + 1], hn[c + 1], hf[c], hn[c]):
+            c += 1
+        if not _less(hf[c], hn[c], f, n):
+            break
+        hf[i] = hf[c]
+        hn[i] = hn[c]
+        i = c
+    hf[i] = f
+    hn[i] = n
+    return top_f, top_n
+
+
+@njit(cache=True)
+def _now() -> float:
+    with numba.objmode(t="float64"):
+        t = time.perf_counter()
+    return t
+
+
+@njit(cache=True)
+def theta_star_ws(lvl: np.ndarray, slab: np.ndarray, nlp: int, nyp: int, nxp: int,
+                  heights: np.ndarray, res: float, sx: float, sy: float, gx: float,
+                  gy: float, gz: float, start_cost: np.ndarray, goal_cost: np.ndarray,
+                  vertical: bool, lazy: bool, g: np.ndarray, parent: np.ndarray,
+                  stamp: np.ndarray, query: int, hf: np.ndarray, hn: np.ndarray,
+                  deadline: float, check_every: int, land_z: float, land_leg: float
+                  ) -> tuple[int, float, int, int, np.ndarray, np.ndarray]:
+    """(Lazy) Theta* on padded flat masks with a reusable workspace.
 
     Parameters
     ----------
-    level_block, slab_block
-        ``[L, iy, ix]`` blocked cells on each level and in each slab between levels.
+    lvl, slab
+        Flat ``[nlp, nyp, nxp]`` uint8 masks, 1 = blocked (pads blocked): each level, and
+        the slab between padded levels L and L+1 at index L.
     heights
-        Level altitudes (m). ``res``: cell size (m).
-    sx, sy, gx, gy
-        Start/goal horizontal position in cell units; ``gz`` the goal altitude (m).
+        Padded level altitudes (m), ``res`` the cell size (m); ``sx .. gy`` start/goal in
+        unpadded cell units, ``gz`` the goal altitude (m).
     start_cost, goal_cost
-        Per level: vertical take-off (landing) length in metres to (from) that level, inf
-        where the column is blocked.
-    vertical
-        Allow moves between levels (3D); otherwise search each level's plane only.
-    lazy
-        Lazy Theta*: assume line of sight on relaxation, verify at expansion.
+        Per padded level: vertical leg (m) to/from that level, inf where not allowed.
+    vertical, lazy
+        Moves between levels; Lazy Theta* (line of sight at expansion only).
+    g, parent, stamp, query
+        Workspace: ``stamp[n] == 2*query`` reached, ``2*query + 1`` closed, else untouched
+        (so nothing is cleared per query). ``hf``/``hn``: the heap (grown if needed).
+    deadline, check_every
+        ``time.perf_counter()`` value after which the search stops with TIMEOUT_CODE,
+        checked every ``check_every`` heap pops.
+    land_z, land_leg
+        With ``land_leg > 0`` the heuristic is the landing bound (straight line to
+        ``(gx, gy, land_z)`` plus ``land_leg``); else the straight line to the goal.
 
     Returns
     -------
-    path, cost, expansions
-        Node ids (``level * ny * nx + iy * nx + ix``) from start to goal (empty if none),
-        the route length in metres (take-off and landing included) and the number of
-        expanded nodes.
+    status, cost, goal_node, expansions, hf, hn
+        ``cost`` (m, take-off and landing included) and ``goal_node`` (padded id) of the
+        best route; read the route back with :func:`trace_padded`.
     """
-    nl, ny, nx = level_block.shape
-    per = ny * nx
-    n_all = nl * per
-    sc = int(math.floor(sy)) * nx + int(math.floor(sx))
-    gc = int(math.floor(gy)) * nx + int(math.floor(gx))
-    g = np.full(n_all, np.inf)
-    parent = np.full(n_all, -1, dtype=np.int64)
-    closed = np.zeros(n_all, dtype=np.bool_)
-    heap = [(0.0, np.int64(0))]
-    heap.pop()
-
-    def heur(lv: int, x: float, y: float) -> float:
-        dx = (gx - x) * res
-        dy = (gy - y) * res
-        dz = gz - heights[lv]
-        return math.sqrt(dx * dx + dy * dy + dz * dz)
-
-    for lv in range(nl):
-        if math.isfinite(start_cost[lv]) and not level_block[lv, sc // nx, sc % nx]:
-            n = lv * per + sc
+    nxyp = nyp * nxp
+    open_mark = 2 * query
+    closed_mark = open_mark + 1
+    sc = (int(math.floor(sy)) + 1) * nxp + int(math.floor(sx)) + 1
+    gc = (int(math.floor(gy)) + 1) * nxp + int(math.floor(gx)) + 1
+    cap = hf.shape[0]
+    size = 0
+    for lv in range(1, nlp - 1):
+        n = lv * nxyp + sc
+        if math.isfinite(start_cost[lv]) and not lvl[n]:
             g[n] = start_cost[lv]
             parent[n] = n
-            heapq.heappush(heap, (g[n] + heur(lv, sx, sy), np.int64(n)))
-
+            stamp[n] = open_mark
+            h0 = _heur(lv, sx, sy, gx, gy, gz, heights, res, land_z, land_leg)
+            _push(hf, hn, size, g[n] + h0, n)
+            size += 1
+    dl0 = -1 if vertical else 0
+    dl1 = 2 if vertical else 1
     best = np.inf
     best_node = -1
     expansions = 0
-    while len(heap) > 0:
-        f, n_ = heapq.heappop(heap)
-        n = int(n_)
+    pops = 0
+    while size > 0:
+        pops += 1
+        if pops % check_every == 0 and _now() > deadline:
+            return TIMEOUT_CODE, best, best_node, expansions, hf, hn
+        f, n = _pop(hf, hn, size)
+        size -= 1
         if f >= best:
             break
-        if closed[n]:
+        if stamp[n] == closed_mark:
             continue
-        ln, xn, yn = _pos(n, ny, nx, sc, sx, sy, gc, gx, gy)
+        ln = n // nxyp
+        cn = n - ln * nxyp
+        y = cn // nxp
+        x = cn - y * nxp
+        if cn == sc:
+            xn, yn = sx, sy
+        elif cn == gc:
+            xn, yn = gx, gy
+        else:
+            xn, yn = x - 1 + 0.5, y - 1 + 0.5
         if lazy and parent[n] != n:
             p = parent[n]
-            lp, xp, yp = _pos(p, ny, nx, sc, sx, sy, gc, gx, gy)
-            if not line_of_sight(level_block, slab_block, heights, lp, xp, yp, ln, xn, yn):
+            lp = p // nxyp
+            cp = p - lp * nxyp
+            if cp == sc:
+                xp, yp = sx, sy
+            elif cp == gc:
+                xp, yp = gx, gy
+            else:
+                py = cp // nxp
+                xp, yp = cp - py * nxp - 1 + 0.5, py - 1 + 0.5
+            if not _los_p(lvl, slab, nxyp, nxp, nyp, heights, lp, xp, yp, ln, xn, yn):
                 # Lazy Theta* path 1 failed: take the best closed neighbour as parent.
                 g[n] = np.inf
-                cn = n - ln * per
-                iy = cn // nx
-                ix = cn - iy * nx
-                for dl in range(-1 if vertical else 0, 2 if vertical else 1):
-                    l2 = ln + dl
-                    if l2 < 0 or l2 >= nl:
-                        continue
+                for dl in range(dl0, dl1):
                     for dy in range(-1, 2):
                         for dx in range(-1, 2):
                             if dl == 0 and dx == 0 and dy == 0:
                                 continue
-                            jy = iy + dy
-                            jx = ix + dx
-                            if jy < 0 or jy >= ny or jx < 0 or jx >= nx:
-                                continue
-                            m = l2 * per + jy * nx + jx
-                            if not closed[m]:
-                                continue
-                            lm, xm, ym = _pos(m, ny, nx, sc, sx, sy, gc, gx, gy)
-                            if not line_of_sight(level_block, slab_block, heights,
-                                                 lm, xm, ym, ln, xn, yn):
+                            m = n + (dl * nyp + dy) * nxp + dx
+                            if stamp[m] != closed_mark:
+                                continue  # pads and blocked cells are never closed
+                            lm = ln + dl
+                            cm = m - lm * nxyp
+                            if cm == sc:
+                                xm, ym = sx, sy
+                            elif cm == gc:
+                                xm, ym = gx, gy
+                            else:
+                                xm, ym = x + dx - 1 + 0.5, y + dy - 1 + 0.5
+                            if not _los_p(lvl, slab, nxyp, nxp, nyp, heights,
+                                          lm, xm, ym, ln, xn, yn):
                                 continue
                             c = g[m] + _dist(lm, xm, ym, ln, xn, yn, heights, res)
                             if c < g[n]:
@@ -206,74 +363,200 @@ def theta_star(level_block: np.ndarray, slab_block: np.ndarray, heights: np.ndar
                                 parent[n] = m
                 if not math.isfinite(g[n]):
                     continue  # no closed neighbour sees it; another push may reach it
-        closed[n] = True
+        stamp[n] = closed_mark
         expansions += 1
-        cn = n - ln * per
         if cn == gc and math.isfinite(goal_cost[ln]):
             total = g[n] + goal_cost[ln]
             if total < best:
                 best = total
                 best_node = n
-        iy = cn // nx
-        ix = cn - iy * nx
         p = parent[n]
-        lp, xp, yp = _pos(p, ny, nx, sc, sx, sy, gc, gx, gy)
-        for dl in range(-1 if vertical else 0, 2 if vertical else 1):
-            l2 = ln + dl
-            if l2 < 0 or l2 >= nl:
-                continue
+        lp = p // nxyp
+        cp = p - lp * nxyp
+        if cp == sc:
+            xp, yp = sx, sy
+        elif cp == gc:
+            xp, yp = gx, gy
+        else:
+            py = cp // nxp
+            xp, yp = cp - py * nxp - 1 + 0.5, py - 1 + 0.5
+        gp = g[p]
+        gn = g[n]
+        for dl in range(dl0, dl1):
+            lm = ln + dl
             for dy in range(-1, 2):
                 for dx in range(-1, 2):
                     if dl == 0 and dx == 0 and dy == 0:
                         continue
-                    jy = iy + dy
-                    jx = ix + dx
-                    if jy < 0 or jy >= ny or jx < 0 or jx >= nx:
+                    m = n + (dl * nyp + dy) * nxp + dx
+                    if lvl[m]:
+                        continue  # blocked or a pad
+                    sm = stamp[m]
+                    if sm == closed_mark:
                         continue
-                    if level_block[l2, jy, jx]:
-                        continue
-                    m = l2 * per + jy * nx + jx
-                    if closed[m]:
-                        continue
-                    lm, xm, ym = _pos(m, ny, nx, sc, sx, sy, gc, gx, gy)
-                    # Path 2 (edge from n) is valid: between two free cell centres on one
-                    # level the inflation's slack covers it; otherwise test it.
-                    cm = m - l2 * per
-                    if dl == 0 and cn != sc and cn != gc and cm != sc and cm != gc:
-                        edge_ok = True
+                    gm = g[m] if sm == open_mark else np.inf
+                    cm = cn + dy * nxp + dx
+                    if cm == sc:
+                        xm, ym = sx, sy
+                    elif cm == gc:
+                        xm, ym = gx, gy
                     else:
-                        edge_ok = line_of_sight(level_block, slab_block, heights,
-                                                ln, xn, yn, lm, xm, ym)
+                        xm, ym = x + dx - 1 + 0.5, y + dy - 1 + 0.5
+                    thr = gm - 1e-12
+                    # the edge n -> m between free centres on one level needs no test: the
+                    # inflation's slack covers it (as in the reference kernel)
+                    trivial = dl == 0 and cn != sc and cn != gc and cm != sc and cm != gc
                     if lazy:
-                        # Optimistic path 1; verified when m is expanded.
-                        cand = g[p] + _dist(lp, xp, yp, lm, xm, ym, heights, res)
-                        par = p
-                        if not edge_ok and p == n:
+                        # Optimistic path 1; verified when m is expanded. The edge from n
+                        # matters only when n is its own parent (a start node).
+                        if p == n and not trivial and not _los_p(
+                                lvl, slab, nxyp, nxp, nyp, heights, ln, xn, yn, lm, xm, ym):
                             continue
-                    elif line_of_sight(level_block, slab_block, heights, lp, xp, yp,
-                                       lm, xm, ym):
-                        cand = g[p] + _dist(lp, xp, yp, lm, xm, ym, heights, res)
+                        cand = gp + _dist(lp, xp, yp, lm, xm, ym, heights, res)
                         par = p
-                    elif edge_ok:
-                        cand = g[n] + _dist(ln, xn, yn, lm, xm, ym, heights, res)
-                        par = n
+                        if not cand < thr:
+                            continue
                     else:
-                        continue
-                    if cand < g[m] - 1e-12:
-                        g[m] = cand
-                        parent[m] = par
-                        heapq.heappush(heap, (cand + heur(lm, xm, ym), np.int64(m)))
-
+                        # Theta*: path 1 (from p) when p sees m, else path 2 (the edge from
+                        # n). Line of sight is tested only when its answer can change g[m].
+                        cand = gp + _dist(lp, xp, yp, lm, xm, ym, heights, res)
+                        par = p
+                        if cand < thr:
+                            if not _los_p(lvl, slab, nxyp, nxp, nyp, heights,
+                                          lp, xp, yp, lm, xm, ym):
+                                cand = gn + _dist(ln, xn, yn, lm, xm, ym, heights, res)
+                                par = n
+                        else:
+                            cand = gn + _dist(ln, xn, yn, lm, xm, ym, heights, res)
+                            par = n
+                            if not cand < thr:
+                                continue
+                            if _los_p(lvl, slab, nxyp, nxp, nyp, heights,
+                                      lp, xp, yp, lm, xm, ym):
+                                continue  # path 1 is taken and does not improve
+                        # path 2 between levels or at start/goal: test the edge
+                        if par == n and not trivial and not _los_p(
+                                lvl, slab, nxyp, nxp, nyp, heights, ln, xn, yn, lm, xm, ym):
+                            continue
+                        if not cand < thr:
+                            continue
+                    g[m] = cand
+                    parent[m] = par
+                    stamp[m] = open_mark
+                    if size >= cap:
+                        cap2 = cap * 2
+                        nf = np.empty(cap2, np.float64)
+                        nn = np.empty(cap2, np.int64)
+                        nf[:size] = hf[:size]
+                        nn[:size] = hn[:size]
+                        hf, hn, cap = nf, nn, cap2
+                    _push(hf, hn, size, cand + _heur(lm, xm, ym, gx, gy, gz, heights, res, land_z,
+                                                         land_leg), m)
+                    size += 1
     if best_node < 0:
-        return np.empty(0, dtype=np.int64), np.inf, expansions
+        return NO_PATH_CODE, np.inf, -1, expansions, hf, hn
+    return SOLVED_CODE, best, best_node, expansions, hf, hn
+
+
+@njit(cache=True)
+def trace_padded(parent: np.ndarray, node: int, nyp: int, nxp: int) -> np.ndarray:
+    """Unpadded node ids (``level * ny * nx + iy * nx + ix``) from the start to ``node``."""
+    ny = nyp - 2
+    nx = nxp - 2
+    nxyp = nyp * nxp
     count = 1
-    n = best_node
+    n = node
     while parent[n] != n:
-        n = int(parent[n])
+        n = parent[n]
         count += 1
-    path = np.empty(count, dtype=np.int64)
-    n = best_node
+    out = np.empty(count, np.int64)
+    n = node
     for k in range(count - 1, -1, -1):
-        path[k] = n
-        n = int(parent[n])
-    return path, best, expansions
+        L = n // nxyp
+        r = n - L * nxyp
+        y = r // nxp
+        x = r - y * nxp
+        out[k] = ((L - 1) * ny + (y - 1)) * nx + (x - 1)
+        n = parent[n]
+    return out
+
+
+# ---------------------------------------------------------------- workspace
+_STAMP_LIMIT = 2**31 - 3  # int32 stamps: 2 * query + 1 must stay representable
+
+
+def pad_mask(a: np.ndarray) -> np.ndarray:
+    """``a`` ([L, iy, ix], truthy = blocked) padded by one blocked cell on every side
+    (levels too), as a flat uint8 array."""
+    return np.pad(np.asarray(a, dtype=np.uint8), 1, constant_values=1).reshape(-1)
+
+
+def pad_slabs(slab: np.ndarray, nl: int) -> np.ndarray:
+    """Slab masks indexed by padded level: entry L blocks cells between padded levels L and
+    L+1 (unpadded slab L-1); everything else blocked."""
+    _, ny, nx = slab.shape
+    full = np.ones((nl, ny, nx), np.uint8)
+    k = min(nl - 1, slab.shape[0])
+    full[:k] = slab[:k]
+    out = np.ones((nl + 2, ny + 2, nx + 2), np.uint8)
+    out[1:-1, 1:-1, 1:-1] = full
+    return out.reshape(-1)
+
+
+class Workspace:
+    """Search arrays for grids of one shape, reused across queries: ``g``, ``parent`` and a
+    ``stamp`` per padded node (query q marks reached nodes 2q and closed ones 2q + 1, so
+    nothing is reset between queries), and the heap, grown on demand and kept."""
+
+    def __init__(self, shape: tuple[int, int, int]) -> None:
+        nl, ny, nx = shape
+        self.shape = shape
+        self.padded = (nl + 2, ny + 2, nx + 2)
+        n = (nl + 2) * (ny + 2) * (nx + 2)
+        self.g = np.empty(n, np.float64)
+        self.parent = np.empty(n, np.int64)
+        self.stamp = np.zeros(n, np.int32)
+        self.query = 0
+        self.heap_f = np.empty(1 << 12, np.float64)
+        self.heap_n = np.empty(1 << 12, np.int64)
+
+    def search(self, lvl: np.ndarray, slab: np.ndarray, heights: np.ndarray, res: float,
+               sx: float, sy: float, gx: float, gy: float, gz: float,
+               start_cost: np.ndarray, goal_cost: np.ndarray, vertical: bool, lazy: bool,
+               deadline: float, check_every: int = 256, landing_bound: bool = False
+               ) -> tuple[int, float, int, np.ndarray]:
+        """One query on padded masks (see :func:`theta_star_ws`; ``heights``,
+        ``start_cost`` and ``goal_cost`` unpadded, per level).
+
+        Returns
+        -------
+        status, cost, expansions, path
+            ``SOLVED_CODE`` / ``NO_PATH_CODE`` / ``TIMEOUT_CODE``, the cost (m), the
+            expansions and the route's unpadded node ids (empty unless solved).
+        """
+        land_z, land_leg = 0.0, 0.0
+        ok = np.isfinite(goal_cost)
+        if landing_bound and ok.any():
+            low = float(np.asarray(heights)[ok].min())
+            if gz <= low:
+                # every landing level is at or above `low` and the goal below it: the
+                # last leg is at least low - gz; at 0 the bound is the straight line
+                land_z, land_leg = low, low - gz
+        self.query += 1
+        if 2 * self.query + 1 >= _STAMP_LIMIT:
+            self.stamp[:] = 0
+            self.query = 1
+        nlp, nyp, nxp = self.padded
+        hp = np.concatenate([heights[:1], heights, heights[-1:]]).astype(np.float64)
+        inf = np.full(1, np.inf)
+        scp = np.concatenate([inf, start_cost, inf])
+        gcp = np.concatenate([inf, goal_cost, inf])
+        status, cost, node, exp, hf, hn = theta_star_ws(
+            lvl, slab, nlp, nyp, nxp, hp, float(res), float(sx), float(sy), float(gx),
+            float(gy), float(gz), scp, gcp, bool(vertical), bool(lazy), self.g, self.parent,
+            self.stamp, self.query, self.heap_f, self.heap_n, float(deadline),
+            int(check_every), float(land_z), float(land_leg))
+        self.heap_f, self.heap_n = hf, hn
+        if status != SOLVED_CODE:
+            return int(status), math.inf, int(exp), np.empty(0, np.int64)
+        return int(status), float(cost), int(exp), trace_padded(self.parent, node, nyp, nxp)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -12,6 +13,7 @@ from utm_toolkit.errors import PlanningError
 from utm_toolkit.planners.base import (
     NO_PATH,
     SOLVED,
+    TIMEOUT,
     BasePlanner,
     Option,
     PlanResult,
@@ -29,6 +31,9 @@ _OPTIONS = (
            "used. The paper's protocol promises no clearance", min=0, max=10000),
     Option("resolution_m", float, 0.0, "cell size (m) when the problem has only a World and "
            "it is rasterised; 0 = the rasteriser's default", min=0.0),
+    Option("landing_bound", bool, False, "heuristic: straight line to the lowest landing "
+           "level above the goal plus the vertical landing leg (admissible, tighter than the "
+           "straight line for ground goals: far fewer expansions, routes may differ)"),
 )
 
 
@@ -62,6 +67,40 @@ def _margin(problem: Problem) -> float:
     return problem.margin_m
 
 
+@dataclass(frozen=True)
+class _Prepared:
+    """A source grid made ready for search: reduced/inflated grid, its blocked masks
+    (``[L, iy, ix]`` per level and per slab between levels) and their padded flat copies."""
+
+    source: Any
+    grid: Any
+    level_block: np.ndarray
+    slab_block: np.ndarray
+    level_padded: np.ndarray
+    slab_padded: np.ndarray
+    margin: float
+
+
+_WARM = False
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the kernel on a tiny grid, once per process, so
+    neither ``time_ms`` nor the time budget pays for it."""
+    global _WARM
+    if _WARM:
+        return
+    from ._core import Workspace, pad_mask, pad_slabs
+
+    blocked = np.zeros((2, 2, 2), np.bool_)
+    ws = Workspace((2, 2, 2))
+    cost = np.zeros(2)
+    for lazy in (False, True):
+        ws.search(pad_mask(blocked), pad_slabs(blocked[:1], 2), np.array([1.0, 2.0]), 1.0,
+                  0.5, 0.5, 1.5, 1.5, 1.0, cost, cost, True, lazy, math.inf)
+    _WARM = True
+
+
 class ThetaStar(BasePlanner):
     """Theta*: any-angle A* on the occupancy grid (Nash, Daniel, Koenig & Felner 2007)."""
 
@@ -72,25 +111,39 @@ class ThetaStar(BasePlanner):
 
     def __init__(self, **opts: Any) -> None:
         super().__init__(**opts)
-        # Prepared (reduced, inflated) grids by source grid and margin: a comparison plans
-        # many pairs on one grid with one planner instance.
-        self._prepared: dict[tuple[int, float], tuple[Any, Any, np.ndarray, np.ndarray]] = {}
+        # Prepared (reduced, inflated, padded) grids by source grid and margin: a comparison
+        # plans many pairs on one grid with one planner instance.
+        self._prepared: dict[tuple[int, float], _Prepared] = {}
+        self._workspace: Any = None
 
-    def _prepare(self, problem: Problem) -> tuple[Any, np.ndarray, np.ndarray, float]:
+    def _prepare(self, problem: Problem) -> _Prepared:
         cfg = self.config
         src = _grid_for(problem, cfg["resolution_m"])
         margin = _margin(problem)
         key = (id(src), margin)
         hit = self._prepared.get(key)
-        if hit is None or hit[0] is not src:
+        if hit is None or hit.source is not src:
+            from ._core import pad_mask, pad_slabs
+
             paper = cfg["paper_inflation"] > 0
             grid = src.inflate_paper(cfg["paper_inflation"]) if paper else src
             grid = grid.reduce(cfg["reduce"])
             level_block, slab_block = _block_masks(grid, margin, paper)
             if len(self._prepared) >= 4:
                 self._prepared.clear()
-            hit = self._prepared[key] = (src, grid, level_block, slab_block)
-        return hit[1], hit[2], hit[3], margin
+            hit = self._prepared[key] = _Prepared(
+                src, grid, level_block, slab_block, pad_mask(level_block),
+                pad_slabs(slab_block, grid.n_levels), margin)
+        return hit
+
+    def _workspace_for(self, shape: tuple[int, int, int]) -> Any:
+        from ._core import Workspace
+
+        ws = self._workspace
+        if ws is None or ws.shape != shape:
+            _warm_up()  # compile (or load) the kernel before any clock starts
+            ws = self._workspace = Workspace(shape)
+        return ws
 
     def plan(self, problem: Problem) -> PlanResult:
         """Plan on the grid; see the package README for the margin argument.
@@ -103,12 +156,16 @@ class ThetaStar(BasePlanner):
             Start or goal outside the grid, below the ground, or inside the margin on
             every level.
         """
-        from ._core import theta_star
+        from ._core import NO_PATH_CODE, SOLVED_CODE, TIMEOUT_CODE
 
+        _warm_up()
         t_prep = time.perf_counter()
+        # The budget covers preparation and search; the kernel checks the clock itself.
+        deadline = t_prep + problem.time_budget_s
         cfg = self.config
         paper = cfg["paper_inflation"] > 0
-        grid, level_block, slab_block, margin = self._prepare(problem)
+        prep = self._prepare(problem)
+        grid, level_block, margin = prep.grid, prep.level_block, prep.margin
         for what, pt in (("start", problem.start), ("goal", problem.goal)):
             if pt[2] < -1e-6:
                 raise PlanningError(f"{what} z = {pt[2]:g} m is below the ground (z >= 0 expected)")
@@ -118,14 +175,15 @@ class ThetaStar(BasePlanner):
         g_cell = grid.locate(problem.goal, "goal")
         start_cost = _column_costs(grid, level_block, margin, paper, problem.start, s_cell)
         goal_cost = _column_costs(grid, level_block, margin, paper, problem.goal, g_cell)
-        for what, cost, pt in (("start", start_cost, problem.start),
-                               ("goal", goal_cost, problem.goal)):
-            if not np.isfinite(cost).any():
+        for what, cost_m, pt in (("start", start_cost, problem.start),
+                                 ("goal", goal_cost, problem.goal)):
+            if not np.isfinite(cost_m).any():
                 detail = (f"is in an obstacle (after the paper's {cfg['paper_inflation']}-cell "
                           "inflation) on every level" if paper else
                           f"is within the {margin:g} m margin of a building (plus the grid's "
                           f"{grid.resolution / math.sqrt(2):.2f} m cell slack) on every level")
                 raise PlanningError(f"{what} ({pt[0]:g}, {pt[1]:g}, {pt[2]:g}) {detail}")
+        ws = self._workspace_for(grid.shape)
         prep_ms = (time.perf_counter() - t_prep) * 1e3
         res = grid.resolution
         ox, oy = grid.origin
@@ -134,39 +192,49 @@ class ThetaStar(BasePlanner):
         gz = problem.goal[2]
 
         t0 = time.perf_counter()
-        best: tuple[float, np.ndarray, int] | None = None
+        best: tuple[float, np.ndarray] | None = None
         expansions = 0
+        timed_out = False
         if cfg["mode"] == "3d":
-            path, cost, exp = theta_star(
-                level_block, slab_block, heights, res, sx, sy, gx, gy, gz,
-                start_cost, goal_cost, True, self.lazy,
-            )
-            expansions = int(exp)
-            if len(path):
-                best = (float(cost), path, 0)
+            runs = [(start_cost, goal_cost, True)]
         else:
+            # each level on its own; the levels' costs outside it are inf
+            runs = []
             for lv in range(nl):
                 if not (math.isfinite(start_cost[lv]) and math.isfinite(goal_cost[lv])):
                     continue
-                path, cost, exp = theta_star(
-                    level_block[lv:lv + 1], slab_block[:1], heights[lv:lv + 1], res,
-                    sx, sy, gx, gy, gz, start_cost[lv:lv + 1], goal_cost[lv:lv + 1],
-                    False, self.lazy,
-                )
-                expansions += int(exp)
-                if len(path) and (best is None or float(cost) < best[0]):
-                    best = (float(cost), path, lv)
+                only = np.full(nl, np.inf)
+                sc_l, gc_l = only.copy(), only.copy()
+                sc_l[lv], gc_l[lv] = start_cost[lv], goal_cost[lv]
+                runs.append((sc_l, gc_l, False))
+        for sc_l, gc_l, vertical in runs:
+            status, cost, exp, path = ws.search(
+                prep.level_padded, prep.slab_padded, heights, res, sx, sy, gx, gy, gz,
+                sc_l, gc_l, vertical, self.lazy, deadline,
+                landing_bound=bool(cfg["landing_bound"]))
+            expansions += exp
+            if status == TIMEOUT_CODE:
+                timed_out = True
+                break
+            if status == SOLVED_CODE and (best is None or cost < best[0]):
+                best = (cost, path)
+            assert status in (SOLVED_CODE, NO_PATH_CODE)
         elapsed = (time.perf_counter() - t0) * 1e3
         info: dict[str, Any] = {"prep_ms": prep_ms, "grid_shape": list(grid.shape),
                                 "cell_m": res, "protocol": "paper" if paper else "margin"}
+        if timed_out:
+            return self.result(problem, TIMEOUT, time_ms=elapsed, expansions=int(expansions),
+                               margin_m=margin, info=info,
+                               message=f"the {problem.time_budget_s:g} s time budget ran out "
+                               f"after {expansions} expansions")
         if best is None:
             return self.result(problem, NO_PATH, time_ms=elapsed, expansions=int(expansions),
                                margin_m=margin, info=info,
                                message="the goal is not reachable on this grid")
-        _, path, lv_off = best
-        wps = _waypoints(path, lv_off, grid, problem)
+        _, path = best
+        wps = _waypoints(path, 0, grid, problem)
         per = grid.shape[1] * grid.shape[2]
-        info["levels_used"] = sorted({int(n) // per + lv_off for n in path})
+        info["levels_used"] = sorted({int(n) // per for n in path})
         return self.result(
             problem, SOLVED, waypoints=wps, length_m=route_length(wps), time_ms=elapsed,
             expansions=int(expansions), margin_m=margin, info=info,
