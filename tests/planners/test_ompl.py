@@ -377,3 +377,24 @@ def test_field_cached_per_world_and_route_unchanged() -> None:
     c = plan(problem(world=fresh, margin_m=4.0), "rrtconnect")  # another margin: new field
     assert c.info["field_reused"] is False
     assert fresh.route_clearance(c.path) >= 4.0 - 1e-9
+
+
+def test_crash_prone_planner_runs_isolated_and_a_crash_is_a_failed_run() -> None:
+    """AORRTC (ompl 2.0.1) can segfault inside OMPL; it runs in a forked child, so a crash
+    becomes a failed result. Simulated here with a real SIGSEGV in the child."""
+    import os
+    import signal
+
+    cls = ompl_rrt.available_planners()
+    aorrtc = next(c for c in cls if c.ompl_class == "AORRTC")
+
+    class Crashing(aorrtc):  # type: ignore[misc, valid-type]
+        def _solve(self, *args):  # type: ignore[no-untyped-def]
+            os.kill(os.getpid(), signal.SIGSEGV)
+
+    r = Crashing().plan(problem())
+    assert r.status == "failed"
+    assert "crashed (signal 11)" in r.message
+    # the real planner, isolated the same way, still solves and certifies
+    ok = plan(problem(), "aorrtc")
+    assert ok.status == SOLVED and ok.min_clearance_m is not None

@@ -65,6 +65,8 @@ OMPL_PLANNERS: dict[str, bool] = {
 _THREADED = frozenset({"PRM", "PRMstar"})
 #: PlannerData of BITstar leaves nanobind instances alive at exit; we skip it there.
 _NO_PLANNER_DATA = frozenset({"BITstar"})
+#: Planners whose solve can crash the process (see OMPLPlanner._solve_isolated).
+_CRASH_PRONE = frozenset({"AORRTC"})
 
 INSTALL_HINT = "install it with `pip install ompl` (or `pip install utm-toolkit[ompl]`)"
 
@@ -375,8 +377,6 @@ class OMPLPlanner(BasePlanner):
         """Plan ``problem`` (needs ``problem.world``); see the module docstring."""
         if problem.world is None:
             raise InputError(f"planner {self.name!r} needs a Problem with a world (buildings)")
-        import ompl.base as ob
-        import ompl.geometric as og
         import ompl.util as ou
 
         ou.setLogLevel(ou.LOG_INFO if self.config["verbose"] else ou.LOG_NONE)
@@ -435,6 +435,54 @@ class OMPLPlanner(BasePlanner):
             return self.result(problem, NO_PATH, time_ms=(time.perf_counter() - t0) * 1e3,
                                info=info, message="no route keeps the margin: the goal is "
                                "not reachable from the start within the bounds")
+
+        args = (problem, lo, hi, s0, g0, pre, post, s_res, ex, fld, pad, info, t0)
+        if self.ompl_class in _CRASH_PRONE:
+            return self._solve_isolated(args)
+        return self._solve(*args)
+
+    def _solve_isolated(self, args: tuple) -> PlanResult:
+        """Run :meth:`_solve` in a forked child so a crash inside OMPL becomes a failed run
+        instead of killing the caller (AORRTC in ompl 2.0.1 can segfault in
+        AOXRRTConnect::findNeighbour when no tree node lies within its neighbourhood radius,
+        an upstream bug). The child inherits the distance field; only the result comes back.
+        """
+        import multiprocessing as mp
+
+        problem, t0 = args[0], args[-1]
+        ctx = mp.get_context("fork")
+        recv, send = ctx.Pipe(duplex=False)
+        child = ctx.Process(target=_child_solve, args=(self, args, send), daemon=True)
+        child.start()
+        send.close()
+        result: PlanResult | None = None
+        try:
+            if recv.poll(problem.time_budget_s + 60.0):
+                result = recv.recv()
+        except (EOFError, OSError):
+            result = None
+        finally:
+            recv.close()
+            child.join(5.0)
+            if child.is_alive():
+                child.kill()
+                child.join()
+        if result is not None:
+            return result
+        code = child.exitcode
+        why = (f"signal {-code}" if code is not None and code < 0 else f"exit status {code}")
+        return self.result(problem, FAILED, time_ms=(time.perf_counter() - t0) * 1e3,
+                           info=dict(args[11], crashed=why),
+                           message=f"OMPL's {self.ompl_class} crashed ({why}); a known "
+                           "upstream bug in ompl 2.0.1, the run is recorded as failed")
+
+    def _solve(self, problem: Problem, lo: np.ndarray, hi: np.ndarray, s0: np.ndarray,
+               g0: np.ndarray, pre: list, post: list, s_res: float, ex: _Excess,
+               fld: _Field, pad: float, info: dict[str, Any], t0: float) -> PlanResult:
+        """Set up OMPL on the distance field and solve; certify and repair the route."""
+        import ompl.base as ob
+        import ompl.geometric as og
+        import ompl.util as ou
 
         stats: dict[str, Any] = {}
         checker = _make_checker(fld, ex, pad, stats)
@@ -583,6 +631,24 @@ def _local_plan(a: np.ndarray, b: np.ndarray, si: Any, state: Callable[[np.ndarr
     og.PathSimplifier(si).reduceVertices(path)
     return np.array([[path.getState(i)[k] for k in range(3)]
                      for i in range(path.getStateCount())])
+
+
+def _child_solve(planner: OMPLPlanner, args: tuple, conn: Any) -> None:
+    """Body of the forked child of OMPLPlanner._solve_isolated."""
+    import faulthandler
+    import os
+
+    faulthandler.disable()  # a crash is reported by the parent, in one line
+    try:
+        conn.send(planner._solve(*args))
+    except BaseException as exc:  # report, never raise across the fork
+        problem, t0 = args[0], args[-1]
+        conn.send(planner.result(problem, FAILED, time_ms=(time.perf_counter() - t0) * 1e3,
+                                 info=dict(args[11]),
+                                 message=f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+        os._exit(0)  # no interpreter teardown in the child (nanobind leak report, atexit)
 
 
 def _make_class(ompl_name: str, optimizing: bool) -> type[OMPLPlanner]:
