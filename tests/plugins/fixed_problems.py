@@ -1,5 +1,6 @@
 """Fixed Theta* problems whose results were recorded before the kernel's speed-up
-(tests/plugins/data/thetastar_baseline.json); the regression test replays them."""
+(tests/plugins/data/thetastar_baseline.json; the lazythetastar rows whose route changed were
+re-recorded after Lazy Theta*'s fallback-parent fix); the regression test replays them."""
 
 from __future__ import annotations
 

@@ -27,7 +27,10 @@ def baseline() -> dict[tuple[str, str], dict]:
 def test_recorded_routes_are_unchanged(baseline: dict) -> None:
     """Every recorded case (paper maps at 1 m and 5 m, 2D/3D, both margins and the paper's
     inflation; random three-level stacks) gives the route recorded with the original
-    heapq/np.full kernel: same status and length (to 1e-9) and the same waypoints."""
+    heapq/np.full kernel: same status and length (to 1e-9) and the same waypoints. The
+    lazythetastar rows whose route changed with the completeness fix of its fallback parent
+    (see test_lazy_thetastar_complete.py) were re-recorded then; thetastar's are the
+    originals."""
     planners: dict[tuple[str, str], object] = {}
     seen = 0
     for key, prob, name, opts in fixed_problems():

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
-from .inputs import as_flight, as_routes, check_in_frame
 from .scene import (
     GRID_COLOR,
     KIND_COLORS,
@@ -23,9 +22,9 @@ from .scene import (
     ROUTE_COLORS,
     _boxes_mesh,
     _margins,
-    _world_bounds,
     height_color,
     offset_mesh,
+    scene_inputs,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -70,18 +69,7 @@ def save_png(
     from matplotlib.collections import PolyCollection
     from matplotlib.figure import Figure
 
-    results = as_routes(routes)
-    fl = as_flight(flight)
-    pts = [r.path for r in results if r.solved and len(r.waypoints)]
-    if fl is not None:
-        pts.append(fl.position)
-    bounds = _world_bounds(world, grid, pts)
-    if world is not None or grid is not None:
-        for r in results:
-            if r.solved:
-                check_in_frame(r.path, bounds, f"route {r.planner!r}")
-        if fl is not None:
-            check_in_frame(fl.position, bounds, fl.source or "flight")
+    results, fl, bounds = scene_inputs(world, grid, routes, flight)
     x0, y0, _, x1, y1, z1 = bounds
 
     fig = Figure(figsize=(13, 6.0), dpi=dpi)

@@ -340,6 +340,26 @@ class _Builder:
         self.prop("/Cameras/default/rotated/<object>", "position", [dx, dz, -dy])
 
 
+def scene_inputs(world: World | None, grid: OccupancyGrid | None, routes: Any, flight: Any
+                 ) -> tuple[list[PlanResult], Flight | None,
+                            tuple[float, float, float, float, float, float]]:
+    """Routes and flight normalised, the scene's bounds, and both checked to lie in the
+    world's (or grid's) frame: what the browser scene and the PNG figures share."""
+    results: list[PlanResult] = as_routes(routes)
+    fl: Flight | None = as_flight(flight)
+    paths_in = [r.path for r in results if r.solved and len(r.waypoints)]
+    if fl is not None:
+        paths_in.append(fl.position)
+    bounds = _world_bounds(world, grid, paths_in)
+    if world is not None or grid is not None:
+        for r in results:
+            if r.solved:
+                check_in_frame(r.path, bounds, f"route {r.planner!r}")
+        if fl is not None:
+            check_in_frame(fl.position, bounds, fl.source or "flight")
+    return results, fl, bounds
+
+
 def _world_bounds(world: World | None, grid: OccupancyGrid | None,
                   extra: Sequence[np.ndarray]) -> tuple[float, float, float, float, float, float]:
     if world is not None:
@@ -427,21 +447,9 @@ def build_scene(
     """
     if color_by not in ("height", "kind"):
         raise InputError(f"color_by {color_by!r}; expected 'height' or 'kind'")
-    results: list[PlanResult] = as_routes(routes)
-    fl: Flight | None = as_flight(flight)
+    results, fl, bounds = scene_inputs(world, grid, routes, flight)
     notes: list[str] = []
     b = _Builder()
-
-    paths_in = [r.path for r in results if r.solved and len(r.waypoints)]
-    if fl is not None:
-        paths_in.append(fl.position)
-    bounds = _world_bounds(world, grid, paths_in)
-    if world is not None or grid is not None:
-        for r in results:
-            if r.solved:
-                check_in_frame(r.path, bounds, f"route {r.planner!r}")
-        if fl is not None:
-            check_in_frame(fl.position, bounds, fl.source or "flight")
     x0, y0, _, x1, y1, z1 = bounds
     size = max(x1 - x0, y1 - y0, 1.0)
 

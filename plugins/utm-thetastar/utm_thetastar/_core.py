@@ -179,6 +179,42 @@ def _los_p(lvl: np.ndarray, slab: np.ndarray, nxyp: int, nxp: int, nyp: int,
 
 
 @njit(cache=True, inline="always")
+def _nbr_edge_free(lvl: np.ndarray, slab: np.ndarray, nxyp: int, nxp: int, nyp: int,
+                   heights: np.ndarray, ln: int, cn: int, xn: float, yn: float, dl: int,
+                   dy: int, dx: int, xm: float, ym: float, centres: bool) -> bool:
+    """The neighbour edge from node ``(ln, cn)`` at ``(xn, yn)`` to the node ``dl, dy, dx``
+    away at ``(xm, ym)``, under the rule every neighbour edge of the search follows: on one
+    level between cell centres (``centres``) it needs no test (the inflation's slack covers
+    it); otherwise it must pass :func:`_los_p`. Between adjacent levels and centres that test
+    reduces to the slab cells the supercover meets: both columns and, on a diagonal, the two
+    side cells at the corner crossing (same answer, fewer operations)."""
+    if dl == 0:
+        if centres:
+            return True
+        return _los_p(lvl, slab, nxyp, nxp, nyp, heights, ln, xn, yn, ln, xm, ym)
+    if not centres:
+        return _los_p(lvl, slab, nxyp, nxp, nyp, heights, ln, xn, yn, ln + dl, xm, ym)
+    b = (ln if dl > 0 else ln - 1) * nxyp + cn
+    if slab[b] or slab[b + dy * nxp + dx]:
+        return False
+    return dx == 0 or dy == 0 or not (slab[b + dx] or slab[b + dy * nxp])
+
+
+@njit(cache=True)
+def neighbour_edge_free(lvl: np.ndarray, slab: np.ndarray, nlp: int, nyp: int, nxp: int,
+                        heights: np.ndarray, n: int, dl: int, dy: int, dx: int) -> bool:
+    """:func:`_nbr_edge_free` between the centres of padded node ``n`` and its neighbour
+    ``dl, dy, dx`` away (unpadded cell units), exposed for the tests."""
+    nxyp = nyp * nxp
+    ln = n // nxyp
+    cn = n - ln * nxyp
+    y = cn // nxp
+    x = cn - y * nxp
+    return _nbr_edge_free(lvl, slab, nxyp, nxp, nyp, heights, ln, cn, x - 0.5, y - 0.5, dl,
+                          dy, dx, x + dx - 0.5, y + dy - 0.5, True)
+
+
+@njit(cache=True, inline="always")
 def _heur(lv: int, x: float, y: float, gx: float, gy: float, gz: float,
           heights: np.ndarray, res: float, land_z: float, land_leg: float) -> float:
     dx = (gx - x) * res
@@ -336,7 +372,10 @@ def theta_star_ws(lvl: np.ndarray, slab: np.ndarray, nlp: int, nyp: int, nxp: in
                 py = cp // nxp
                 xp, yp = cp - py * nxp - 1 + 0.5, py - 1 + 0.5
             if not _los_p(lvl, slab, nxyp, nxp, nyp, heights, lp, xp, yp, ln, xn, yn):
-                # Lazy Theta* path 1 failed: take the best closed neighbour as parent.
+                # Lazy Theta* path 1 failed: take the best closed neighbour m as parent,
+                # through the neighbour edge m -> n under the rule the relaxation used for
+                # it (no test for a trivial edge, line of sight otherwise). The node that
+                # relaxed n is closed and passed that rule, so one always qualifies.
                 g[n] = np.inf
                 for dl in range(dl0, dl1):
                     for dy in range(-1, 2):
@@ -354,15 +393,19 @@ def theta_star_ws(lvl: np.ndarray, slab: np.ndarray, nlp: int, nyp: int, nxp: in
                                 xm, ym = gx, gy
                             else:
                                 xm, ym = x + dx - 1 + 0.5, y + dy - 1 + 0.5
-                            if not _los_p(lvl, slab, nxyp, nxp, nyp, heights,
-                                          lm, xm, ym, ln, xn, yn):
-                                continue
                             c = g[m] + _dist(lm, xm, ym, ln, xn, yn, heights, res)
-                            if c < g[n]:
-                                g[n] = c
-                                parent[n] = m
+                            if not c < g[n]:
+                                continue  # test the edge only when it can win
+                            centres = cn != sc and cn != gc and cm != sc and cm != gc
+                            if not _nbr_edge_free(lvl, slab, nxyp, nxp, nyp, heights, ln, cn,
+                                                  xn, yn, dl, dy, dx, xm, ym, centres):
+                                continue
+                            g[n] = c
+                            parent[n] = m
                 if not math.isfinite(g[n]):
-                    continue  # no closed neighbour sees it; another push may reach it
+                    # unreachable while every relaxation checks its neighbour edge; kept so
+                    # a node is never closed without a valid parent
+                    continue
         stamp[n] = closed_mark
         expansions += 1
         if cn == gc and math.isfinite(goal_cost[ln]):
@@ -405,16 +448,20 @@ def theta_star_ws(lvl: np.ndarray, slab: np.ndarray, nlp: int, nyp: int, nxp: in
                     thr = gm - 1e-12
                     # the edge n -> m between free centres on one level needs no test: the
                     # inflation's slack covers it (as in the reference kernel)
-                    trivial = dl == 0 and cn != sc and cn != gc and cm != sc and cm != gc
+                    centres = cn != sc and cn != gc and cm != sc and cm != gc
+                    trivial = dl == 0 and centres
                     if lazy:
-                        # Optimistic path 1; verified when m is expanded. The edge from n
-                        # matters only when n is its own parent (a start node).
-                        if p == n and not trivial and not _los_p(
-                                lvl, slab, nxyp, nxp, nyp, heights, ln, xn, yn, lm, xm, ym):
-                            continue
+                        # Optimistic path 1; p -> m is verified when m is expanded. m is
+                        # relaxed only through a valid neighbour edge n -> m (the rule
+                        # Theta*'s path 2 uses), so that n qualifies as m's fallback parent
+                        # should that check fail (Nash, Koenig & Tovey 2010: m must be a
+                        # visible neighbour of n). When p == n this is the path-1 edge.
                         cand = gp + _dist(lp, xp, yp, lm, xm, ym, heights, res)
                         par = p
                         if not cand < thr:
+                            continue
+                        if not _nbr_edge_free(lvl, slab, nxyp, nxp, nyp, heights, ln, cn,
+                                              xn, yn, dl, dy, dx, xm, ym, centres):
                             continue
                     else:
                         # Theta*: path 1 (from p) when p sees m, else path 2 (the edge from
