@@ -21,83 +21,80 @@ HEURISTICS = {"euclidean": HEUR_EUCLIDEAN, "manhattan": HEUR_MANHATTAN, "octile"
 
 @njit(cache=True, inline="always")
 def _heur(kind: int, ax: int, ay: int, az_m: float, az_cells: int, res: float,
-          dzmin: float) -> float:
-    dx = ax * res
-    dy = ay * res
+          dzmin: float, c_diag: float, c_hv: float, c_3: float) -> float:
+    """Heuristic from cell offsets; ``c_diag = res*sqrt(2)``, ``c_hv = sqrt(res^2 +
+    dzmin^2)``, ``c_3 = sqrt(2 res^2 + dzmin^2)`` are the move lengths, precomputed."""
     if kind == 0:
+        dx = ax * res
+        dy = ay * res
         return math.sqrt(dx * dx + dy * dy + az_m * az_m)
     if kind == 1:
-        return dx + dy + az_m
-    if kind == 2 and az_cells == 0:
-        if ax > ay:
-            return (ax - ay) * res + ay * res * 1.4142135623730951
-        return (ay - ax) * res + ax * res * 1.4142135623730951
+        return (ax + ay) * res + az_m
     if kind == 2:
+        lo = ay if ay < ax else ax
+        hi = ax if ay < ax else ay
+        if az_cells == 0:
+            return (hi - lo) * res + lo * c_diag
         # Exact obstacle-free lattice cost: the cost of a move is submodular in the set of
         # axes it uses, so the nested chain (all three axes for the smallest count, then
-        # two, then one) is the optimal decomposition. Vertical steps use the smallest
-        # level spacing, which keeps it admissible for uneven levels.
-        a = ax
-        b = ay
+        # the two largest, then the largest alone) is the optimal decomposition. Vertical
+        # steps use the smallest level spacing, which keeps it admissible for uneven levels.
         c = az_cells
-        sa = res
-        sb = res
-        sc = dzmin
-        # sort (count, step) pairs by count, descending
-        if b > a:
-            a, b = b, a
-        if c > a:
-            a, c = c, a
-            sa, sc = sc, sa
-        if c > b:
-            b, c = c, b
-            sb, sc = sc, sb
-        c3 = math.sqrt(sa * sa + sb * sb + sc * sc)
-        c2 = math.sqrt(sa * sa + sb * sb)
-        return c * c3 + (b - c) * c2 + (a - b) * sa
+        if c <= lo:  # vertical is the smallest count
+            return c * c_3 + (lo - c) * c_diag + (hi - lo) * res
+        if c <= hi:  # vertical in the middle
+            return lo * c_3 + (c - lo) * c_hv + (hi - c) * res
+        return lo * c_3 + (hi - lo) * c_hv + (c - hi) * dzmin
     return 0.0
 
 
-@njit(cache=True)
-def _heap_push(hf: np.ndarray, hh: np.ndarray, hn: np.ndarray, size: int, f: float, h: float,
-               n: int) -> None:
+@njit(cache=True, inline="always")
+def _heap_push(heap: np.ndarray, size: int, f: float, h: float, n: int) -> None:
+    """Binary min-heap of rows (f, h, node) ordered by f, then h (ties go to the node
+    nearer the goal, i.e. the deeper one); one row per entry keeps a sift in few cache
+    lines."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
-        if hf[p] < f or (hf[p] == f and hh[p] <= h):
+        fp = heap[p, 0]
+        if fp < f or (fp == f and heap[p, 1] <= h):
             break
-        hf[i] = hf[p]
-        hh[i] = hh[p]
-        hn[i] = hn[p]
+        heap[i, 0] = fp
+        heap[i, 1] = heap[p, 1]
+        heap[i, 2] = heap[p, 2]
         i = p
-    hf[i] = f
-    hh[i] = h
-    hn[i] = n
+    heap[i, 0] = f
+    heap[i, 1] = h
+    heap[i, 2] = n
 
 
-@njit(cache=True)
-def _heap_pop(hf: np.ndarray, hh: np.ndarray, hn: np.ndarray, size: int) -> int:
-    top = hn[0]
+@njit(cache=True, inline="always")
+def _heap_pop(heap: np.ndarray, size: int) -> int:
+    top = int(heap[0, 2])
     size -= 1
-    f = hf[size]
-    h = hh[size]
-    n = hn[size]
+    f = heap[size, 0]
+    h = heap[size, 1]
+    n = heap[size, 2]
     i = 0
     while True:
         c = 2 * i + 1
         if c >= size:
             break
-        if c + 1 < size and (hf[c + 1] < hf[c] or (hf[c + 1] == hf[c] and hh[c + 1] < hh[c])):
-            c += 1
-        if f < hf[c] or (f == hf[c] and h <= hh[c]):
+        fc = heap[c, 0]
+        if c + 1 < size:
+            f2 = heap[c + 1, 0]
+            if f2 < fc or (f2 == fc and heap[c + 1, 1] < heap[c, 1]):
+                c += 1
+                fc = f2
+        if f < fc or (f == fc and h <= heap[c, 1]):
             break
-        hf[i] = hf[c]
-        hh[i] = hh[c]
-        hn[i] = hn[c]
+        heap[i, 0] = fc
+        heap[i, 1] = heap[c, 1]
+        heap[i, 2] = heap[c, 2]
         i = c
-    hf[i] = f
-    hh[i] = h
-    hn[i] = n
+    heap[i, 0] = f
+    heap[i, 1] = h
+    heap[i, 2] = n
     return top
 
 
@@ -142,20 +139,19 @@ def move_table(nyp: int, nxp: int, three_d: bool, res: float):
     return off, delta, hstep, sides, nsides
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def astar_search(blocked: np.ndarray, between: np.ndarray, nlp: int, nyp: int, nxp: int,
                  res: float, levels: np.ndarray, start: int, goal: int, heuristic: int,
                  weight: float, corner_cut: bool, three_d: bool, g: np.ndarray,
-                 parent: np.ndarray, stamp: np.ndarray, query: int,
-                 heap_f: np.ndarray, heap_h: np.ndarray, heap_n: np.ndarray):
+                 parent: np.ndarray, stamp: np.ndarray, query: int, heap: np.ndarray):
     """A* from ``start`` to ``goal``, flat indices into a grid padded by one blocked cell on
     every side (so no bounds checks per move).
 
     ``blocked[n] != 0`` forbids node n. For a level change between L and L+1 the column of
     both endpoints at level L must have ``between == 0``; an empty ``between`` disables that
     check. ``levels`` holds the padded levels' altitudes (pads repeat the edge values).
-    Returns ``(cost, expansions, heap_f, heap_h, heap_n)``; cost is ``inf`` when the goal is
-    unreachable. The path is read back from ``parent`` (-1 ends it).
+    Returns ``(cost, expansions, heap)`` (the heap may have been grown); cost is ``inf``
+    when the goal is unreachable. The path is read back from ``parent`` (-1 ends it).
     """
     open_mark = 2 * query
     closed_mark = open_mark + 1
@@ -183,7 +179,7 @@ def astar_search(blocked: np.ndarray, between: np.ndarray, nlp: int, nyp: int, n
     gy = (goal % nxy) // nxp
     gx = goal % nxp
     gz = levels[gL]
-    cap = heap_f.shape[0]
+    cap = heap.shape[0]
     size = 0
     g[start] = 0.0
     parent[start] = -1
@@ -191,20 +187,23 @@ def astar_search(blocked: np.ndarray, between: np.ndarray, nlp: int, nyp: int, n
     sL = start // nxy
     sy = (start % nxy) // nxp
     sx = start % nxp
+    c_diag = res * math.sqrt(2.0)
+    c_hv = math.sqrt(res * res + dzmin * dzmin)
+    c_3 = math.sqrt(2.0 * res * res + dzmin * dzmin)
     h0 = _heur(heuristic, abs(sx - gx), abs(sy - gy), abs(levels[sL] - gz), abs(sL - gL), res,
-               dzmin) * weight
-    _heap_push(heap_f, heap_h, heap_n, size, h0, h0, start)
+               dzmin, c_diag, c_hv, c_3) * weight
+    _heap_push(heap, size, h0, h0, start)
     size += 1
     expansions = 0
     while size > 0:
-        n = _heap_pop(heap_f, heap_h, heap_n, size)
+        n = _heap_pop(heap, size)
         size -= 1
         if stamp[n] != open_mark:
             continue  # a stale heap entry of a node closed earlier
         stamp[n] = closed_mark
         expansions += 1
         if n == goal:
-            return g[n], expansions, heap_f, heap_h, heap_n
+            return g[n], expansions, heap
         L = n // nxy
         r = n - L * nxy
         y = r // nxp
@@ -241,19 +240,15 @@ def astar_search(blocked: np.ndarray, between: np.ndarray, nlp: int, nyp: int, n
             x2 = x + off[k, 2]
             y2 = y + off[k, 1]
             h = _heur(heuristic, abs(x2 - gx), abs(y2 - gy), abs(levels[L2] - gz), abs(L2 - gL),
-                      res, dzmin) * weight
+                      res, dzmin, c_diag, c_hv, c_3) * weight
             if size >= cap:
-                cap2 = cap * 2
-                nf = np.empty(cap2, np.float64)
-                nh = np.empty(cap2, np.float64)
-                nn = np.empty(cap2, np.int32)
-                nf[:size] = heap_f[:size]
-                nh[:size] = heap_h[:size]
-                nn[:size] = heap_n[:size]
-                heap_f, heap_h, heap_n, cap = nf, nh, nn, cap2
-            _heap_push(heap_f, heap_h, heap_n, size, g2 + h, h, m)
+                grown = np.empty((cap * 2, 3), np.float64)
+                grown[:size] = heap[:size]
+                heap = grown
+                cap *= 2
+            _heap_push(heap, size, g2 + h, h, m)
             size += 1
-    return np.inf, expansions, heap_f, heap_h, heap_n
+    return np.inf, expansions, heap
 
 
 @njit(cache=True)
@@ -298,9 +293,7 @@ class Workspace:
         self.query = 0
         self.last_search_ms = 0.0
         cap = 1 << 12
-        self.heap_f = np.empty(cap, np.float64)
-        self.heap_h = np.empty(cap, np.float64)
-        self.heap_n = np.empty(cap, np.int32)
+        self.heap = np.empty((cap, 3), np.float64)
         self._cache: tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._levels: np.ndarray = np.zeros(0)
 
@@ -346,11 +339,10 @@ class Workspace:
         s = self.to_padded(*start)
         t = self.to_padded(*goal)
         t0 = time.perf_counter()
-        cost, exp, hf, hh, hn = astar_search(
+        cost, exp, self.heap = astar_search(
             bp, btp, nlp, nyp, nxp, res, lvp, s, t, heuristic, weight, corner_cut, three_d,
-            self.g, self.parent, self.stamp, self.query, self.heap_f, self.heap_h, self.heap_n)
+            self.g, self.parent, self.stamp, self.query, self.heap)
         self.last_search_ms = (time.perf_counter() - t0) * 1e3
-        self.heap_f, self.heap_h, self.heap_n = hf, hh, hn
         if not math.isfinite(cost):
             return cost, int(exp), np.empty((0, 3), np.int64)
         flat = trace_path(self.parent, t)
