@@ -284,9 +284,12 @@ def run(quick: bool = False) -> str:
             rate = sum(e) / sum(t) / 1e6
             lines.append(f"   {'ours/' + h:<22}{np.median(t) * 1e3:11.3f}{max(t) * 1e3:10.3f}"
                          f"{sum(c):14.2f}{'yes' if ok else 'no':>9}{rate:9.2f}{'':>10}")
-            if h == "euclidean" and s.name.startswith("paper 7x40x40"):
-                targets.append(f"paper reduced grid, 3D euclidean: max {max(t) * 1e3:.3f} ms "
-                               f"(target < 1 ms)")
+            if h in ("euclidean", "manhattan") and s.name.startswith("paper 7x40x40"):
+                kind = "3D" if s.three_d else "2D"
+                slow = sum(1 for v in t if v >= 1e-3)
+                targets.append(f"paper reduced grid, {kind} {h}: median {np.median(t) * 1e3:.3f}"
+                               f" ms, max {max(t) * 1e3:.3f} ms, {slow} of {len(t)} queries "
+                               f">= 1 ms (target: every query < 1 ms)")
             if h == "octile":
                 kind = "3D" if s.three_d else "2D"
                 targets.append(f"{s.name}: {rate:.2f} M expansions/s with octile "
