@@ -151,7 +151,7 @@ def world_planning_grid(world: World, resolution_m: float = 0.0, *, paper: bool 
 
 
 def _padding_note(prep: PreparedGrid) -> str:
-    pad = prep.grid.meta.get("reduce_padding")
+    pad: Any = prep.grid.meta.get("reduce_padding")
     if not pad:
         return ""
     k = prep.grid.meta.get("reduce_factor")

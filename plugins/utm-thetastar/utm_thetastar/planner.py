@@ -37,25 +37,31 @@ _OPTIONS = (
 )
 
 
-_DEFAULT_LEVELS = (55.0, 65.0, 75.0, 85.0, 95.0, 105.0, 115.0)
 
 
-def _grid_for(problem: Problem, resolution_m: float) -> Any:
-    """The problem's grid, or its world rasterised at its flight levels (the same defaults
-    as the toolkit's grid A*: about 1e6 cells per level, at least 1 m)."""
+_RASTERS: dict[tuple[int, float, bool], tuple[Any, Any]] = {}
+
+
+def _grid_for(problem: Problem, resolution_m: float, paper: bool) -> Any:
+    """The problem's grid, or its world rasterised the way the toolkit's grid A* does it
+    (`world_planning_grid`: with a margin every building reaching a level's band is in that
+    level, low buildings included, which the margin inflation relies on). Cached per world
+    object, so a comparison on one world rasterises it once."""
     if problem.grid is not None:
         return problem.grid
-    from utm_toolkit.geometry.raster import rasterize
+    from utm_toolkit.planners.astar_grid import world_planning_grid
 
     world = problem.world
     assert world is not None
-    res = float(resolution_m)
-    if res <= 0:
-        xmin, ymin, _, xmax, ymax, _ = world.bounds
-        area = max((xmax - xmin) * (ymax - ymin), 1.0)
-        res = max(1.0, math.ceil(math.sqrt(area / 1.0e6) * 2) / 2)
-    levels = tuple(world.levels) or _DEFAULT_LEVELS
-    return rasterize(world, levels, res)
+    key = (id(world), float(resolution_m), paper)
+    hit = _RASTERS.get(key)
+    if hit is not None and hit[0] is world:
+        return hit[1]
+    grid = world_planning_grid(world, float(resolution_m), paper=paper)
+    if len(_RASTERS) >= 4:
+        _RASTERS.clear()
+    _RASTERS[key] = (world, grid)
+    return grid
 
 
 def _margin(problem: Problem) -> float:
@@ -118,7 +124,7 @@ class ThetaStar(BasePlanner):
 
     def _prepare(self, problem: Problem) -> _Prepared:
         cfg = self.config
-        src = _grid_for(problem, cfg["resolution_m"])
+        src = _grid_for(problem, cfg["resolution_m"], cfg["paper_inflation"] > 0)
         margin = _margin(problem)
         key = (id(src), margin)
         hit = self._prepared.get(key)
