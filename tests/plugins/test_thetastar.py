@@ -255,3 +255,19 @@ def test_theta_in_2d_is_never_longer_than_reduced_astar(paper_lengths: dict) -> 
     recovered = L["reduced"] - L["theta_reduced"]
     assert np.all(L["theta_reduced"] <= L["reduced"] + 1e-9)
     assert recovered.sum() / cost.sum() > 0.1
+
+
+@pytest.mark.parametrize("name", ["thetastar", "lazythetastar"])
+def test_world_raster_includes_buildings_below_the_lowest_level(name: str) -> None:
+    """A 40 m building under the 55 m level, 20 m margin: flying straight over its roof
+    (15 m above it) would break the margin; the planner must see it and go around/over."""
+    from utm_toolkit.geometry.world import Building, World
+    from utm_toolkit.planners.base import Problem
+    from utm_toolkit.planners.run import plan
+
+    w = World([Building.box("low", (40, 40, 40), (0, 0, 20))], (-100, -100, 0, 100, 100, 121.92),
+              (55.0, 65.0, 75.0, 85.0))
+    r = plan(Problem((-80, 0, 0), (80, 0, 0), world=w, margin_m=20.0), name)
+    assert r.status == "solved", r.message
+    assert r.min_clearance_m is not None and r.min_clearance_m >= 20.0 - 1e-9
+    assert w.route_clearance(r.path) >= 20.0 - 1e-9
