@@ -297,18 +297,28 @@ def _route_points(route: PlanResult | np.ndarray | Sequence[Sequence[float]]) ->
 
 
 def _flown_clearance(world: Any, pos: np.ndarray) -> float:
-    """Minimum distance (m) of the flown positions to the buildings. Samples are thinned to
-    at most 0.2 m apart along the path; World.distance is exact at each sample, so the
-    minimum over the continuous path is at most 0.1 m lower than reported."""
+    """Minimum distance (m) of the flown path to the buildings: the exact segment clearance
+    of the trajectory as a polyline through samples at most 0.2 m apart along it (the 100 Hz
+    states, thinned). Points are measured first; segments are measured exactly only where
+    their end points are within 0.2 m of the lowest point value, the only places where the
+    minimum can lie (a segment of length <= 0.2 m is never more than 0.1 m below its ends)."""
     step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(step)])
     idx = np.unique(np.searchsorted(cum, np.arange(0.0, cum[-1] + 0.2, 0.2)).clip(0, len(pos) - 1))
     idx = np.union1d(idx, [0, len(pos) - 1])
     pts = pos[idx]
     airborne = pts[:, 2] > 0.05  # the ground itself is not an obstacle
-    pts = pts[airborne] if airborne.any() else pts
+    pts = pts[airborne] if airborne.sum() >= 2 else pts
     d = np.asarray(world.distance(pts), dtype=float)
-    return float(d.min())
+    best = float(d.min())
+    if len(pts) < 2 or not hasattr(world, "segments_clearance"):
+        return best
+    seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    near = np.minimum(d[:-1], d[1:]) - 0.5 * seg_len <= best
+    if near.any():
+        a, b = pts[:-1][near], pts[1:][near]
+        best = min(best, float(np.min(world.segments_clearance(a, b))))
+    return best
 
 
 def check_flight_options(
