@@ -46,7 +46,14 @@ def _random_stack(seed: int) -> OccupancyGrid:
 
 
 def fixed_problems() -> Iterator[tuple[str, Problem, str, dict[str, Any]]]:
-    """(key, problem, planner name, options) for every recorded case."""
+    """(key, problem, planner name, options) for every recorded case. The cases were recorded
+    with the straight-line heuristic (``landing_bound=False``, the default then), so they
+    pass it explicitly."""
+    for key, prob, name, opts in _cases():
+        yield key, prob, name, {**opts, "landing_bound": False}
+
+
+def _cases() -> Iterator[tuple[str, Problem, str, dict[str, Any]]]:
     g = paper_grid()
     start = paper_point(0, 0)
     for name in ("thetastar", "lazythetastar"):

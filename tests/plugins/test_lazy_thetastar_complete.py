@@ -20,7 +20,7 @@ from .fixed_problems import BASELINE, fixed_problems
 
 def _astar_for(opts: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     """The grid A* planning on the same restricted grid as a Theta* configuration."""
-    return f"astar{opts['mode']}", {k: v for k, v in opts.items() if k != "mode"}
+    return f"astar{opts['mode']}", {k: v for k, v in opts.items() if k not in ("mode", "landing_bound")}
 
 
 def test_lazy_matches_astar_and_thetastar_on_every_baseline_case() -> None:

@@ -31,9 +31,10 @@ _OPTIONS = (
            "used. The paper's protocol promises no clearance", min=0, max=10000),
     Option("resolution_m", float, 0.0, "cell size (m) when the problem has only a World and "
            "it is rasterised; 0 = the rasteriser's default", min=0.0),
-    Option("landing_bound", bool, False, "heuristic: straight line to the lowest landing "
+    Option("landing_bound", bool, True, "heuristic: straight line to the lowest landing "
            "level above the goal plus the vertical landing leg (admissible, tighter than the "
-           "straight line for ground goals: far fewer expansions, routes may differ)"),
+           "plain straight line for ground goals: ~20x fewer expansions); false = the plain "
+           "straight line"),
 )
 
 
