@@ -53,8 +53,8 @@ def bench_thetastar(quick: bool = False) -> str:
     have = available()
     for name in ("lazythetastar", "thetastar"):
         if name in have:
-            configs += [(name, {}), (name, {"landing_bound": True}), (name, {"mode": "2d"}),
-                        (name, {"mode": "2d", "landing_bound": True})]
+            configs += [(name, {}), (name, {"landing_bound": False}), (name, {"mode": "2d"}),
+                        (name, {"mode": "2d", "landing_bound": False})]
     rows = []
     for name, opts in configs:
         planner = make_planner(name, **opts)
