@@ -741,14 +741,7 @@ class _Index:
         bi = best_i.copy()
         for s in range(0, len(J), _CHUNK_PAIRS):
             jj, oo = J[s:s + _CHUNK_PAIRS], owner[s:s + _CHUNK_PAIRS]
-            v = self.pair_points(P[oo], jj)
-            order = np.lexsort((v, oo))
-            oo_s, v_s, jj_s = oo[order], v[order], jj[order]
-            first = np.r_[True, oo_s[1:] != oo_s[:-1]]
-            o1, v1, j1 = oo_s[first], v_s[first], jj_s[first]
-            better = v1 < d[o1]
-            d[o1[better]] = v1[better]
-            bi[o1[better]] = j1[better]
+            _fold_min(d, bi, oo, self.pair_points(P[oo], jj), jj)
         return d, bi
 
     def _split(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -812,14 +805,7 @@ class _Index:
             bi = kn[np.arange(S), v.argmin(axis=1)]
         for s in range(0, len(J), _CHUNK_PAIRS):
             jj, oo = J[s:s + _CHUNK_PAIRS], owner[s:s + _CHUNK_PAIRS]
-            vals = self.pair_segments(a[oo], b[oo], jj)
-            order = np.lexsort((vals, oo))
-            oo_s, v_s, jj_s = oo[order], vals[order], jj[order]
-            first = np.r_[True, oo_s[1:] != oo_s[:-1]]
-            o1, v1, j1 = oo_s[first], v_s[first], jj_s[first]
-            better = v1 < d[o1]
-            d[o1[better]] = v1[better]
-            bi[o1[better]] = j1[better]
+            _fold_min(d, bi, oo, self.pair_segments(a[oo], b[oo], jj), jj)
         # Back from pieces to the caller's segments.
         out = np.full(S0, math.inf)
         outi = np.full(S0, -1, dtype=np.int64)
@@ -841,6 +827,19 @@ class _Index:
             vals = self.pair_segments(a[oo], b[oo], jj)
             np.minimum.at(res, jj, vals)
         return res
+
+
+def _fold_min(d: np.ndarray, bi: np.ndarray, owner: np.ndarray, vals: np.ndarray,
+              idx: np.ndarray) -> None:
+    """In place: ``d[o] = min(d[o], vals over pairs of owner o)``, ``bi[o]`` the building of
+    that minimum (pairs = (owner, building idx, value))."""
+    order = np.lexsort((vals, owner))
+    oo_s, v_s, jj_s = owner[order], vals[order], idx[order]
+    first = np.r_[True, oo_s[1:] != oo_s[:-1]]
+    o1, v1, j1 = oo_s[first], v_s[first], jj_s[first]
+    better = v1 < d[o1]
+    d[o1[better]] = v1[better]
+    bi[o1[better]] = j1[better]
 
 
 def world_from_grid(grid: OccupancyGrid, source: str = "") -> World:
