@@ -328,24 +328,3 @@ def _square_distance(mask: np.ndarray) -> np.ndarray:
         for dx in (0, 1, 2):
             fine[dy:dy + 2 * ny:2, dx:dx + 2 * nx:2] |= mask
     return np.sqrt(sq_edt(fine)[1::2, 1::2]) * 0.5
-
-
-def _dilate_squares(mask: np.ndarray, r_cells: float) -> np.ndarray:
-    """Cells whose centre lies strictly within ``r_cells`` of the closed square of an
-    occupied cell of ``mask`` (distances in cell units)."""
-    if r_cells <= 0:
-        return mask.copy()
-    n = int(math.ceil(r_cells + 0.5))
-    d = np.arange(-n, n + 1, dtype=float)
-    ex = np.maximum(np.abs(d) - 0.5, 0.0)
-    kern = (ex[:, None] ** 2 + ex[None, :] ** 2) < r_cells * r_cells
-    if not mask.any():
-        return np.zeros_like(mask)
-    if kern.size <= 49 * 49:
-        from scipy.ndimage import binary_dilation
-
-        return binary_dilation(mask, structure=kern)
-    from scipy.signal import fftconvolve
-
-    conv = fftconvolve(mask.astype(np.float32), kern.astype(np.float32), mode="same")
-    return conv > 0.5

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import InputError, PlanningError, unknown_name
+from ..errors import InputError, unknown_name
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.grid import OccupancyGrid
@@ -280,9 +280,3 @@ class BasePlanner:
         """Build a PlanResult with this planner's name, options and the problem's margin."""
         kw.setdefault("margin_m", problem.margin_m)
         return PlanResult(planner=self.name, status=status, options=dict(self.config), **kw)
-
-
-def check_endpoint_free(ok: bool, what: str, point: Point3, detail: str) -> None:
-    """Raise the standard PlanningError for a start/goal in an obstacle or the margin."""
-    if not ok:
-        raise PlanningError(f"{what} ({point[0]:g}, {point[1]:g}, {point[2]:g}) {detail}")
