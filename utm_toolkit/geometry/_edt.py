@@ -7,6 +7,9 @@ w[q]`` (``w >= 1e20``: no source). Separable, O(N), exact.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 from numba import njit
 
@@ -105,3 +108,155 @@ def sq_edt_weighted(w: np.ndarray) -> np.ndarray:
         for x in range(nx):
             out[y, x] = d[x]
     return out
+
+
+# ============================================================================ clearance at scale
+@njit(cache=True)
+def _gap2_min(data: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, reach_lo: float,
+              reach_hi: float, R: float, inv_half: float) -> np.ndarray:
+    """Per cell (ny, nx), the smallest squared vertical gap (half-cell units^2) between the
+    reach ``[reach_lo, reach_hi]`` and the obstacles of that cell on any layer, counting only
+    gaps below ``R``; ``_BIG`` where there is none."""
+    nl, ny, nx = data.shape
+    out = np.full((ny, nx), _BIG)
+    for L in range(nl):
+        for y in range(ny):
+            for x in range(nx):
+                if not data[L, y, x]:
+                    continue
+                gap = max(0.0, max(float(z_lo[L, y, x]) - reach_hi,
+                                   reach_lo - float(z_hi[L, y, x])))
+                if gap < R:
+                    g = gap * inv_half
+                    g *= g
+                    if g < out[y, x]:
+                        out[y, x] = g
+    return out
+
+
+@njit(cache=True, parallel=True)
+def sq_square_distance_weighted(g2: np.ndarray) -> np.ndarray:
+    """``min over source cells q of (|c - square(q)|^2 + g2[q])`` at every cell centre c, in
+    half-cell units^2 (``g2 >= 1e20``: no source; ``>= 1e20`` out where there is none).
+
+    The point of a closed unit square nearest a cell centre has integer or half-integer
+    coordinates, so this is the weighted distance transform on the half-cell lattice, read at
+    cell centres. It is computed in two separable passes without the full (2ny+1)(2nx+1)
+    lattice: along y on every half-column (output at the cell-centre rows only), then along x
+    on every row; the intermediate holds ny x (2nx+1) values.
+    """
+    ny, nx = g2.shape
+    NX = 2 * nx + 1
+    NY = 2 * ny + 1
+    G = np.empty((ny, NX), np.float64)
+    for X in numba.prange(NX):
+        f = np.empty(NY, np.float64)
+        d = np.empty(NY, np.float64)
+        v = np.empty(NY, np.int64)
+        z = np.empty(NY + 1, np.float64)
+        # the source columns covering half-column X: p = X // 2 - 1 and X // 2 (even X) or X // 2
+        p1 = X // 2
+        p0 = p1 - 1 if X % 2 == 0 else p1
+        any_src = False
+        for s in range(NY):
+            q1 = s // 2
+            q0 = q1 - 1 if s % 2 == 0 else q1
+            best = _BIG
+            for q in (q0, q1):
+                if q < 0 or q >= ny:
+                    continue
+                for p in (p0, p1):
+                    if p < 0 or p >= nx:
+                        continue
+                    w = g2[q, p]
+                    if w < best:
+                        best = w
+            f[s] = best
+            if best < _BIG:
+                any_src = True
+        if not any_src:
+            for y in range(ny):
+                G[y, X] = _BIG
+            continue
+        _edt_1d(f, NY, d, v, z)
+        for y in range(ny):
+            G[y, X] = d[2 * y + 1]
+    out = np.empty((ny, nx), np.float64)
+    for y in numba.prange(ny):
+        f = np.empty(NX, np.float64)
+        d = np.empty(NX, np.float64)
+        v = np.empty(NX, np.int64)
+        z = np.empty(NX + 1, np.float64)
+        any_src = False
+        for X in range(NX):
+            f[X] = G[y, X]
+            if f[X] < _BIG:
+                any_src = True
+        if not any_src:
+            for x in range(nx):
+                out[y, x] = _BIG
+            continue
+        _edt_1d(f, NX, d, v, z)
+        for x in range(nx):
+            out[y, x] = d[2 * x + 1]
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _within_bounded(g2: np.ndarray, hh: float, RR: float, K: int) -> np.ndarray:
+    """``min over sources (g2[q, p] + Dy^2 + Dx^2) * hh < RR`` per cell centre, where D is the
+    gap (half-cell units) between a cell centre and a square ``k`` cells away along an axis
+    (0 for k = 0, ``2k - 1`` otherwise); only sources within ``K`` cells on each axis can
+    count (``(2K - 1)^2 hh >= RR``). Separable: the axes' terms depend on one index each, so
+    two 1D min-plus passes over windows of ``2K + 1`` cells are exact."""
+    ny, nx = g2.shape
+    D = np.empty(K + 1, np.float64)
+    D[0] = 0.0
+    for k in range(1, K + 1):
+        D[k] = (2.0 * k - 1.0) ** 2
+    A = np.empty((ny, nx), np.float64)
+    for y in numba.prange(ny):
+        row = A[y]
+        row[:] = _BIG
+        for q in range(max(0, y - K), min(ny, y + K + 1)):
+            w = D[abs(y - q)]
+            src = g2[q]
+            for p in range(nx):
+                v = src[p] + w
+                if v < row[p]:
+                    row[p] = v
+    out = np.zeros((ny, nx), np.bool_)
+    for y in numba.prange(ny):
+        best = np.full(nx, _BIG)
+        a = A[y]
+        for k in range(-K, K + 1):
+            w = D[abs(k)]
+            x0 = max(0, -k)
+            x1 = min(nx, nx - k)
+            for x in range(x0, x1):
+                v = a[x + k] + w
+                if v < best[x]:
+                    best[x] = v
+        for x in range(nx):
+            out[y, x] = best[x] * hh < RR
+    return out
+
+
+#: Above this window (cells per side), the exact distance transform is cheaper.
+_BOUNDED_MAX_K = 24
+
+
+def clearance_extents(data: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, reach_lo: float,
+                      reach_hi: float, R: float, half: float) -> np.ndarray:
+    """Cells (ny, nx) whose vertical reach comes closer than ``R`` (m) to an obstacle box
+    (occupied cell's closed square x its ``[z_lo, z_hi]``); see
+    :meth:`~utm_toolkit.geometry.grid.OccupancyGrid.clearance_mask`."""
+    g2 = _gap2_min(data, z_lo, z_hi, float(reach_lo), float(reach_hi), float(R), 1.0 / half)
+    if not (g2 < _BIG).any():
+        return np.zeros(g2.shape, bool)
+    r2 = (R / half) ** 2
+    K = int(math.ceil((math.sqrt(r2) + 1.0) / 2.0))  # one more than (2K - 1)^2 < r2 needs
+    if K <= _BOUNDED_MAX_K:
+        return _within_bounded(g2, half * half, R * R, K)  # type: ignore[no-any-return]
+    d2 = sq_square_distance_weighted(g2)
+    return d2 * (half * half) < R * R  # type: ignore[no-any-return]

@@ -58,12 +58,12 @@ class OccupancyGrid:
         Set by :meth:`reduce`: cells grouped per side, and the (rows north, columns east)
         padded as occupied to make the grid a multiple of the factor.
     z_lo, z_hi
-        Optional ``[level, iy, ix]`` float arrays: the altitudes (m) between which the
-        obstacles of each occupied cell lie (a raster of a World knows them, a stack of maps
-        does not). With them :meth:`clearance_mask` uses each cell's true vertical extent;
-        without, the band between the neighbouring levels. Transforms that change the
-        occupancy drop them (conservative), :meth:`reduce` and :meth:`select_levels` keep
-        them.
+        Optional ``[level, iy, ix]`` float arrays (float32 or float64): the altitudes (m)
+        between which the obstacles of each occupied cell lie (a raster of a World knows
+        them, in float32 rounded outwards; a stack of maps does not). With them
+        :meth:`clearance_mask` uses each cell's true vertical extent; without, the band
+        between the neighbouring levels. Transforms that change the occupancy drop them
+        (conservative), :meth:`reduce` and :meth:`select_levels` keep them.
     meta
         Provenance only (loader details); nothing reads it to decide anything.
     """
@@ -123,7 +123,9 @@ class OccupancyGrid:
             raise InputError(f"{self.source or 'grid'}: give both z_lo and z_hi, or neither")
         if self.z_lo is not None:
             for name in ("z_lo", "z_hi"):
-                a = np.asarray(getattr(self, name), dtype=np.float64)
+                a = np.asarray(getattr(self, name))
+                if a.dtype not in (np.float32, np.float64):
+                    a = a.astype(np.float64)
                 if a.shape != data.shape:
                     raise InputError(f"{self.source or 'grid'}: {name} has shape {a.shape}, "
                                      f"expected the occupancy's {data.shape}")
@@ -301,29 +303,14 @@ class OccupancyGrid:
 
     def _clearance_mask_extents(self, reach_lo: float, reach_hi: float, R: float) -> np.ndarray:
         """:meth:`clearance_mask` with each cell's obstacle extent: ``min over obstacle cells
-        of (horizontal distance to its square)^2 + (vertical gap)^2 < R^2``."""
-        from ._edt import sq_edt_weighted
+        of (horizontal distance to its square)^2 + (vertical gap)^2 < R^2`` (numba, one
+        pass over the layers and a half-lattice distance transform along x only, so the
+        memory is about 3 x 8 bytes per cell of a level whatever the number of levels)."""
+        from ._edt import clearance_extents
 
         assert self.z_lo is not None and self.z_hi is not None
-        occ = self.data
-        gap = np.maximum(0.0, np.maximum(self.z_lo - reach_hi, reach_lo - self.z_hi))
-        near = occ & (gap < R)
-        _, ny, nx = self.shape
-        if not near.any():
-            return np.zeros((ny, nx), bool)
-        # per cell the smallest gap of its obstacles over all layers, in half-cell units^2
-        half = self.resolution / 2.0
-        g2 = np.where(near, (gap / half) ** 2, np.inf).min(axis=0)
-        big = 1e20
-        w = np.full((2 * ny + 1, 2 * nx + 1), big)
-        cells = np.where(np.isfinite(g2), g2, big)
-        # an obstacle cell covers the 3x3 half-lattice points of its closed square
-        for dy in (0, 1, 2):
-            for dx in (0, 1, 2):
-                view = w[dy:dy + 2 * ny:2, dx:dx + 2 * nx:2]
-                np.minimum(view, cells, out=view)
-        d2 = sq_edt_weighted(w)[1::2, 1::2] * (half * half)
-        return d2 < R * R
+        return clearance_extents(self.data, self.z_lo, self.z_hi, reach_lo, reach_hi, R,
+                                 self.resolution / 2.0)
 
     def square_distance(self, level: int) -> np.ndarray:
         """Distance (m) from each cell centre of ``level`` to the nearest occupied cell's

@@ -21,7 +21,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numba
 import numpy as np
+from numba import njit
 
 from ..errors import InputError
 from .building import Building
@@ -135,21 +137,125 @@ def rasterize(
     ex0 = xmin + np.arange(nx) * res
     ey0 = ymin + np.arange(ny) * res
     # A band raster without margins also records each cell's obstacle altitudes: the
-    # building's extent clipped to the level's slab (what clearance_mask then uses exactly).
+    # building's extent clipped to the level's slab (what clearance_mask then uses exactly),
+    # in float32 rounded outwards (the boxes only grow), 8 bytes per cell.
     ext = None
     if band and margins is None:
-        check_allocation(16.0 * len(lv) * nx * ny,
+        check_allocation(8.0 * len(lv) * nx * ny,
                          f"obstacle altitudes of {len(lv)} levels of {ny} x {nx} cells")
-        ext = (np.full(data.shape, np.inf), np.full(data.shape, -np.inf))
-    for b, m in zip(world.buildings, marg, strict=True):
-        _raster_building(b, float(m), hv, zlo_l, zhi_l, band, data, xmin, ymin, res, ex0,
-                         ey0, rule, ext)
+        # zeros: untouched pages cost nothing; a cell's first obstacle sets its extent
+        # (the values of free cells are then set to +-inf at the end, where it is cheap)
+        ext = (np.zeros(data.shape, np.float32), np.zeros(data.shape, np.float32))
+    M = len(world.buildings)
+    cand = [k for k in range(M) if marg[k] <= 0 and world.buildings[k].is_box
+            and world.buildings[k].box_transform is not None]
+    boxes: list[int] = []
+    if cand:
+        rot = np.stack([world.buildings[k].box_transform[:3, :3] for k in cand])
+        eye = np.eye(3)
+        upright = np.all(np.abs(np.abs(rot) - eye) <= 1e-12 + 1e-5 * eye, axis=(1, 2))
+        boxes = [k for k, u in zip(cand, upright, strict=True) if u]
+    in_boxes = np.zeros(M, bool)
+    in_boxes[boxes] = True
+    for k, (b, m) in enumerate(zip(world.buildings, marg, strict=True)):
+        if not in_boxes[k]:
+            _raster_building(b, float(m), hv, zlo_l, zhi_l, band, data, xmin, ymin, res, ex0,
+                             ey0, rule, ext)
+    if boxes:
+        # the common case (axis-aligned upright boxes) in one compiled pass
+        bb = np.array([np.r_[world.buildings[k].bounds[0], world.buildings[k].bounds[1]]
+                       for k in boxes], dtype=np.float64).reshape(-1, 6)
+        lo32, hi32 = ext if ext is not None else (np.zeros((0, 1, 1), np.float32),) * 2
+        _raster_boxes(bb, np.asarray(zlo_l, float), np.asarray(zhi_l, float), data, lo32,
+                      hi32, ext is not None, float(xmin), float(ymin), res, rule == "center")
+    if ext is not None:
+        _free_extents(data, ext[0], ext[1])
     meta: dict[str, object] = {"raster_rule": rule}
     if margins is not None:
         meta["building_margins_m"] = (float(marg.min()), float(marg.max())) if M else (0.0, 0.0)
     return OccupancyGrid(data, res, (xmin, ymin), lv, f"raster of {world.source or 'world'}",
                          vertical=vertical, z_lo=None if ext is None else ext[0],
                          z_hi=None if ext is None else ext[1], meta=meta)
+
+
+@njit(cache=True)
+def _down32(v: float) -> np.float32:
+    """``v`` as the largest float32 <= v (obstacle extents only ever grow)."""
+    f = np.float32(v)
+    if float(f) > v:
+        f = np.nextafter(f, np.float32(-np.inf))
+    return f
+
+
+@njit(cache=True)
+def _up32(v: float) -> np.float32:
+    f = np.float32(v)
+    if float(f) < v:
+        f = np.nextafter(f, np.float32(np.inf))
+    return f
+
+
+@njit(cache=True, parallel=True)
+def _raster_boxes(bb: np.ndarray, zl: np.ndarray, zh: np.ndarray, data: np.ndarray,
+                  ext_lo: np.ndarray, ext_hi: np.ndarray, with_ext: bool, ox: float,
+                  oy: float, res: float, center: bool) -> None:
+    """Axis-aligned boxes ``bb`` (M, 6: xmin, ymin, zmin, xmax, ymax, zmax) into ``data``
+    (the same cells and levels as :func:`_raster_building` without a margin)."""
+    nl, ny, nx = data.shape
+    for L in numba.prange(nl):  # levels are disjoint slices: no write races
+        for k in range(bb.shape[0]):
+            x0, y0, zlo = bb[k, 0], bb[k, 1], bb[k, 2]
+            x1, y1, top = bb[k, 3], bb[k, 4], bb[k, 5]
+            if not (zlo <= zh[L] and zl[L] < top):
+                continue
+            ix0 = max(0, int(math.floor((x0 - ox) / res)) - 1)
+            ix1 = min(nx, int(math.ceil((x1 - ox) / res)) + 1)
+            iy0 = max(0, int(math.floor((y0 - oy) / res)) - 1)
+            iy1 = min(ny, int(math.ceil((y1 - oy) / res)) + 1)
+            if ix0 >= ix1 or iy0 >= iy1:
+                continue
+            lo_v = _down32(max(zlo, zl[L]))
+            hi_v = _up32(min(top, zh[L]))
+            for iy in range(iy0, iy1):
+                e = oy + iy * res
+                if center:
+                    c = e + res / 2
+                    gy = max(0.0, max(y0 - c, c - y1))
+                else:
+                    gy = max(0.0, max(y0 - (e + res), e - y1))
+                if gy > 0.0:
+                    continue
+                for ix in range(ix0, ix1):
+                    e = ox + ix * res
+                    if center:
+                        c = e + res / 2
+                        gx = max(0.0, max(x0 - c, c - x1))
+                    else:
+                        gx = max(0.0, max(x0 - (e + res), e - x1))
+                    if gx > 0.0:
+                        continue
+                    if with_ext:
+                        if not data[L, iy, ix]:
+                            ext_lo[L, iy, ix] = lo_v
+                            ext_hi[L, iy, ix] = hi_v
+                        else:
+                            if lo_v < ext_lo[L, iy, ix]:
+                                ext_lo[L, iy, ix] = lo_v
+                            if hi_v > ext_hi[L, iy, ix]:
+                                ext_hi[L, iy, ix] = hi_v
+                    data[L, iy, ix] = True
+
+
+@njit(cache=True, parallel=True)
+def _free_extents(data: np.ndarray, ext_lo: np.ndarray, ext_hi: np.ndarray) -> None:
+    """Free cells get the empty extent (+inf, -inf)."""
+    nl, ny, nx = data.shape
+    for L in numba.prange(nl):
+        for iy in range(ny):
+            for ix in range(nx):
+                if not data[L, iy, ix]:
+                    ext_lo[L, iy, ix] = np.inf
+                    ext_hi[L, iy, ix] = -np.inf
 
 
 def _axis_dist(lo_edge: np.ndarray, res: float, a0: float, a1: float, center: bool) -> np.ndarray:
@@ -198,12 +304,17 @@ def _raster_building(b: Building, m: float, hv: np.ndarray, zl: np.ndarray, zh: 
         occ = (dd <= 0.0) if in_range[L] else np.zeros(dd.shape, bool)
         if m > 0:
             occ |= dd + dz[L] ** 2 < m * m
-        data[L, iy0:iy1, ix0:ix1] |= occ
         if ext is not None and occ.any():
+            new = occ & ~data[L, iy0:iy1, ix0:ix1]
             lo_v = ext[0][L, iy0:iy1, ix0:ix1]
             hi_v = ext[1][L, iy0:iy1, ix0:ix1]
-            lo_v[occ] = np.minimum(lo_v[occ], max(zlo, zl[L]))
-            hi_v[occ] = np.maximum(hi_v[occ], min(top, zh[L]))
+            za, zb = _down32(max(zlo, float(zl[L]))), _up32(min(top, float(zh[L])))
+            lo_v[new] = za
+            hi_v[new] = zb
+            old = occ & ~new
+            lo_v[old] = np.minimum(lo_v[old], za)
+            hi_v[old] = np.maximum(hi_v[old], zb)
+        data[L, iy0:iy1, ix0:ix1] |= occ
 
 
 def _occupied(geom: object, ex: np.ndarray, ey: np.ndarray, res: float, center: bool
