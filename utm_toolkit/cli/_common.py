@@ -64,7 +64,9 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-budget", type=float, default=10.0, metavar="S",
                    help="planning time budget (s, default 10)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--resolution", type=float, help=".npy grids: cell size (m)")
+    p.add_argument("--resolution", type=float, metavar="M",
+                   help="cell size (m) of the grid planners' raster of any world (default 1); "
+                   ".npy grids: their cell size")
     p.add_argument("--origin", metavar="X,Y", help=".npy grids: world position of cell (0,0)")
     p.add_argument("--levels", metavar="A:B:STEP|A,B,..",
                    help=".npy grids and geodata: level altitudes (m)")
@@ -139,9 +141,21 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     from ..planners.registry import make_planner
     from ..planners.run import plan
 
-    planner = make_planner(args.planner, **planner_options(args))
+    opts = planner_options(args)
+    res = getattr(args, "resolution", None)
+    if res is not None and not (math.isfinite(res) and res > 0):
+        raise InputError(f"--resolution {res}: expected a cell size in metres > 0")
+    grid_planner = _is_grid_planner(args.planner)
+    if res is not None and grid_planner:
+        opts.setdefault("resolution_m", res)
+    planner = make_planner(args.planner, **opts)
     airspace = Airspace.parse(args.airspace)  # before the (slow) world load
     source = load_source(args)
+    if res is not None and grid_planner and source.grid is not None and \
+            abs(source.grid.resolution - res) > 1e-9:
+        raise InputError(f"--resolution {res:g}: {source.name} is a grid of "
+                         f"{source.grid.resolution:g} m cells (its own metadata); omit "
+                         "--resolution or give that value")
     margin = 0.0 if args.margin is None else args.margin
     if args.margin is not None and not (math.isfinite(args.margin) and args.margin >= 0):
         raise InputError(f"--margin {args.margin}: expected a finite number of metres >= 0")
@@ -155,3 +169,15 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
                       margin_m=margin, regulation=args.regulation,
                       time_budget_s=args.time_budget, seed=args.seed, airspace=airspace)
     return plan(problem, planner, smooth=args.smooth), problem
+
+
+def _is_grid_planner(name: str) -> bool:
+    """Whether the planner ``name`` rasterises the world (``--resolution`` is its cell size)."""
+    from ..planners.grid import GridPlanner
+    from ..planners.registry import get_planner_class
+
+    try:
+        cls = get_planner_class(name)
+    except Exception:  # an unknown name: make_planner reports it
+        return False
+    return isinstance(cls, type) and issubclass(cls, GridPlanner)

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import PlanningError
 from ..geometry.clearance import TOL_M
-from ..geometry.grid import OccupancyGrid, check_allocation
+from ..geometry.grid import MEMORY_LIMIT_BYTES, OccupancyGrid, check_allocation
 from .base import (
     DEFAULT_LEVELS,
     NO_PATH,
@@ -85,8 +85,9 @@ GRID_OPTIONS: tuple[Option, ...] = (
            "instead of the margin, no clearance guarantee; -1 = off (use the margin)",
            min=-1, max=10000),
     Option("resolution_m", float, 0.0,
-           "cell size when rasterising a World (0 = automatic: 1 m, coarser for large "
-           "worlds)", min=0.0, max=1000.0),
+           "cell size when rasterising a World (0 = the default, 1 m; never coarsened: a "
+           "request that does not fit the memory is refused with the resolution that fits)",
+           min=0.0, max=1000.0),
     Option("band_step_m", float, 0.0,
            "vertical spacing (m) of the lattice in band airspace (0 = automatic: the band's "
            f"height / {BAND_LEVELS - 1}, at least one cell)", min=0.0, max=1000.0),
@@ -94,11 +95,75 @@ GRID_OPTIONS: tuple[Option, ...] = (
 
 
 # ============================================================================ rasters
-def auto_resolution(world: World) -> float:
-    """Cell size (m) for rasterising a world: 1 m, coarser so a level stays near 1M cells."""
+#: Cell size (m) of a World's planning raster unless the user asks for another.
+DEFAULT_RESOLUTION_M = 1.0
+
+
+def auto_resolution(world: World | None = None) -> float:
+    """The cell size (m) used when none is asked for: :data:`DEFAULT_RESOLUTION_M`, for every
+    world (no silent coarsening: a world too large for it is refused by
+    :func:`check_planning_fits` with the resolution that would fit)."""
+    return DEFAULT_RESOLUTION_M
+
+
+def memory_limit_bytes() -> float:
+    """What the toolkit allows itself for one planning grid and its lattice (bytes): the
+    ``UTM_MEMORY_LIMIT_GB`` environment variable, else 3/4 of the machine's physical memory
+    (at most :data:`~utm_toolkit.geometry.grid.MEMORY_LIMIT_BYTES`)."""
+    import os
+
+    env = os.environ.get("UTM_MEMORY_LIMIT_GB", "").strip()
+    if env:
+        try:
+            v = float(env)
+        except ValueError:
+            raise PlanningError(f"UTM_MEMORY_LIMIT_GB={env!r}: expected a number of GB") from None
+        if v > 0:
+            return v * 1e9
+    try:
+        phys = float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        phys = float(MEMORY_LIMIT_BYTES)
+    return min(float(MEMORY_LIMIT_BYTES), 0.75 * phys)
+
+
+def planning_bytes(world: World, resolution_m: float, n_levels: int, *, three_d: bool = True,
+                   groups: int = 1) -> float:
+    """Estimated peak memory (bytes) of rasterising ``world`` at ``resolution_m`` on
+    ``n_levels`` levels and preparing its lattice (the search's own memory included).
+
+    Per level and cell: the occupancy (1 byte) and its obstacle altitudes (2 float32) per
+    group of obstacles sharing a margin, the node and level-change restrictions (2 bytes),
+    the search's bit planes (about 2 bytes with the 3D event planes); per cell of one level
+    the transient arrays of the distance transform (3 float64)."""
     xmin, ymin, _, xmax, ymax, _ = world.bounds
-    area = max((xmax - xmin) * (ymax - ymin), 1.0)
-    return max(1.0, math.ceil(math.sqrt(area / 1.0e6) * 2) / 2)
+    nx = max(1, int(math.ceil((xmax - xmin) / resolution_m - 1e-9)))
+    ny = max(1, int(math.ceil((ymax - ymin) / resolution_m - 1e-9)))
+    n = float(nx) * float(ny)
+    per_node = 9.0 * max(1, groups) + 2.0 + (2.0 if three_d else 0.5)
+    return n * (n_levels * per_node + 24.0)
+
+
+def check_planning_fits(world: World, resolution_m: float, n_levels: int, *,
+                        three_d: bool = True, groups: int = 1, what: str = "") -> None:
+    """Refuse, in one line with the estimate and the finest resolution that fits, a planning
+    grid of ``world`` too large for :func:`memory_limit_bytes`."""
+    from ..errors import ResourceError
+
+    limit = memory_limit_bytes()
+    need = planning_bytes(world, resolution_m, n_levels, three_d=three_d, groups=groups)
+    if need <= limit:
+        return
+    fit = resolution_m * math.sqrt(need / limit)
+    fit = math.ceil(fit * 10.0) / 10.0
+    while planning_bytes(world, fit, n_levels, three_d=three_d, groups=groups) > limit:
+        fit = round(fit + 0.1, 1)
+    name = what or world.source or "the world"
+    raise ResourceError(
+        f"{name}: planning at {resolution_m:g} m cells on {n_levels} levels needs about "
+        f"{need / 1e9:.1f} GB, more than the {limit / 1e9:.1f} GB allowed "
+        f"(UTM_MEMORY_LIMIT_GB); --resolution {fit:g} would fit (about "
+        f"{planning_bytes(world, fit, n_levels, three_d=three_d, groups=groups) / 1e9:.1f} GB)")
 
 
 def band_levels(air: Airspace, step_m: float, cell_m: float) -> tuple[float, ...]:
@@ -124,7 +189,7 @@ def planning_grid(world: World, resolution_m: float = 0.0, *, paper: bool = Fals
     from ..geometry.derived import derived
     from ..geometry.raster import rasterize
 
-    res = float(resolution_m) if resolution_m > 0 else auto_resolution(world)
+    res = float(resolution_m) if resolution_m > 0 else DEFAULT_RESOLUTION_M
     lv = tuple(levels) if levels else (tuple(world.levels) or DEFAULT_LEVELS)
     vertical = "section" if paper else "band"
     return derived(world, "planning-grid", (res, lv, vertical),
@@ -372,9 +437,17 @@ class GridPlanner(BasePlanner):
             if paper:
                 raise PlanningError("the paper's protocol plans on the flight levels; it "
                                     f"cannot honour airspace {air}")
-            cell = self.config["resolution_m"] or auto_resolution(world)
-            levels = band_levels(air, self.config["band_step_m"], cell)
-        return planning_grid(world, self.config["resolution_m"], paper=paper, levels=levels)
+            levels = band_levels(air, self.config["band_step_m"], self.resolution_m)
+        model = problem.clearance
+        groups = 1 if (paper or model is None or model.uniform) else 1 + len(model.groups)
+        check_planning_fits(world, self.resolution_m, len(levels), three_d=self.three_d,
+                            groups=groups)
+        return planning_grid(world, self.resolution_m, paper=paper, levels=levels)
+
+    @property
+    def resolution_m(self) -> float:
+        """The cell size (m) this planner rasterises a World at (the option, default 1 m)."""
+        return float(self.config["resolution_m"]) or DEFAULT_RESOLUTION_M
 
     def prepare(self, problem: Problem) -> Lattice:
         """The problem's lattice, built once per grid and settings (cached on the grid)."""

@@ -117,9 +117,9 @@ class Lattice:
 def build_lattice(world: World, margin_m: float = 0.0, resolution_m: float = 0.0) -> Lattice:
     """The grid planners' restricted flight-level lattice of ``world`` at ``margin_m``.
 
-    ``resolution_m <= 0`` picks the grid planners' automatic cell size (2 m on a 2 km
-    city). Cached on the world (:mod:`utm_toolkit.geometry.derived`) per margin and
-    resolution.
+    ``resolution_m <= 0`` is the grid planners' default cell size (1 m; a world too large
+    for it is refused with the resolution that fits, never coarsened). Cached on the world
+    (:mod:`utm_toolkit.geometry.derived`) per margin and resolution.
 
     Raises
     ------
@@ -128,16 +128,24 @@ def build_lattice(world: World, margin_m: float = 0.0, resolution_m: float = 0.0
     """
     from ..geometry.clearance import check_margin
     from ..geometry.derived import derived
-    from ..planners.grid import planning_grid, prepare_lattice
+    from ..planners.grid import (
+        DEFAULT_LEVELS,
+        DEFAULT_RESOLUTION_M,
+        check_planning_fits,
+        planning_grid,
+        prepare_lattice,
+    )
 
     m = check_margin(margin_m)
+    res = float(resolution_m) if resolution_m > 0 else DEFAULT_RESOLUTION_M
 
     def build() -> Lattice:
-        grid = planning_grid(world, float(resolution_m))
+        check_planning_fits(world, res, len(world.levels or DEFAULT_LEVELS))
+        grid = planning_grid(world, res)
         prep = prepare_lattice(grid, m, three_d=True)
         free = np.asarray(prep.blocked) == 0
         free.flags.writeable = False
         return Lattice(tuple(float(h) for h in prep.grid.levels), float(prep.grid.resolution),
                        (float(prep.grid.origin[0]), float(prep.grid.origin[1])), free, m, prep)
 
-    return derived(world, "traffic-lattice", (m, float(resolution_m)), build)
+    return derived(world, "traffic-lattice", (m, res), build)
