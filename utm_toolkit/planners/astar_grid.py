@@ -2,12 +2,17 @@
 (26-connected across levels), with euclidean, manhattan and octile heuristics.
 
 Everything but the search (rasters, margins or the paper's inflation, endpoints, routes) is
-the grid-planner base (:mod:`.grid`); the search runs in :mod:`._astar_core` (numba).
+the grid-planner base (:mod:`.grid`). The search runs in numba: by default (corner cutting
+allowed) the jump-point search of :mod:`._jps_core`, which returns the same optimal cost as
+the plain A* of :mod:`._astar_core` while expanding only jump points, on bit-packed
+restrictions (1 bit per node) and a workspace that holds only the nodes it touches; the plain
+A* serves ``search=plain`` and the no-corner-cutting rule.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, ClassVar
 
 import numpy as np
@@ -28,6 +33,10 @@ _A_STAR_OPTIONS: tuple[Option, ...] = (
     *GRID_OPTIONS,
     Option("weight", float, 1.0, "heuristic weight (>1 trades optimality for speed)",
            min=1.0, max=100.0),
+    Option("search", str, "jps",
+           "jps (jump points: the plain A*'s optimum, far fewer expansions; with corner "
+           "cutting and an admissible heuristic, else plain) or plain (every lattice node)",
+           choices=("jps", "plain")),
 )
 
 
@@ -51,6 +60,46 @@ class _GridAStar(GridPlanner):
         from ._astar_core import warm_up
 
         warm_up()
+        if self._jps:
+            from ._jps_core import warm_up as warm_jps
+
+            warm_jps()
+
+    @property
+    def _jps(self) -> bool:
+        # the plain A* with the (inadmissible) manhattan heuristic is the paper's, order and all
+        return (self.config["search"] == "jps" and bool(self.config["corner_cutting"])
+                and self.config["heuristic"] != "manhattan")
+
+    def _search_jps(self, query: GridQuery) -> SearchOutcome:
+        from ..geometry.derived import derived
+        from ._astar_core import HEURISTICS
+        from ._jps_core import build_bits, search
+
+        lat = query.lattice
+        three = bool(query.three_d and lat.shape[0] > 1)
+        # the paper's protocol checks no column between levels (as the plain A*)
+        nl, ny, nx = lat.shape
+        between = lat.between if lat.certified else np.zeros((max(nl - 1, 0), ny, nx), np.uint8)
+        bits = derived(lat, "jump-bits", three,
+                       lambda: build_bits(lat.blocked, between, three))
+        t0 = time.perf_counter()
+        cost, exp, path, si, gi, timed_out, records = search(
+            bits, lat.grid.resolution, np.asarray(lat.levels, np.float64),
+            [(t.node, t.cost_m) for t in query.starts], [(t.node, t.cost_m) for t in query.goals],
+            HEURISTICS[self.config["heuristic"]], three, deadline=query.deadline,
+            weight=float(self.config["weight"]))
+        ms = (time.perf_counter() - t0) * 1e3
+        if timed_out:
+            status: Status = TIMEOUT
+        elif math.isfinite(cost):
+            status = SOLVED
+        else:
+            status = NO_PATH
+        info: dict[str, Any] = {"search": "jps", "jps_records": records}
+        if status is SOLVED:
+            info["grid_cost_m"] = cost - query.starts[si].cost_m - query.goals[gi].cost_m
+        return SearchOutcome(status, self.cell_centres(lat, path), si, gi, exp, ms, info)
 
     def _workspace(self, shape: tuple[int, int, int]) -> Any:
         from ._astar_core import Workspace
@@ -63,6 +112,8 @@ class _GridAStar(GridPlanner):
     def search(self, query: GridQuery) -> SearchOutcome:
         from ._astar_core import HEURISTICS
 
+        if self._jps:
+            return self._search_jps(query)
         lat = query.lattice
         ws = self._workspace(lat.shape)
         between = lat.padded_between if (query.three_d and lat.certified and lat.shape[0] > 1) \
