@@ -33,3 +33,16 @@ def page(playwright: Playwright, tmp_path: Path) -> Iterator[Page]:
         yield ctx.pages[0] if ctx.pages else ctx.new_page()
     finally:
         ctx.close()
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _lattice_cache_in_a_temporary_directory(tmp_path_factory: pytest.TempPathFactory
+                                            ) -> Iterator[None]:
+    """Tests never write the user's lattice cache (~/.cache/utm-toolkit)."""
+    old = os.environ.get("UTM_CACHE_DIR")
+    os.environ["UTM_CACHE_DIR"] = str(tmp_path_factory.mktemp("lattice-cache"))
+    yield
+    if old is None:
+        os.environ.pop("UTM_CACHE_DIR", None)
+    else:
+        os.environ["UTM_CACHE_DIR"] = old

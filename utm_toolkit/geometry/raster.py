@@ -151,7 +151,7 @@ def rasterize(
             and world.buildings[k].box_transform is not None]
     boxes: list[int] = []
     if cand:
-        rot = np.stack([world.buildings[k].box_transform[:3, :3] for k in cand])
+        rot = np.stack([np.asarray(world.buildings[k].box_transform)[:3, :3] for k in cand])
         eye = np.eye(3)
         upright = np.all(np.abs(np.abs(rot) - eye) <= 1e-12 + 1e-5 * eye, axis=(1, 2))
         boxes = [k for k, u in zip(cand, upright, strict=True) if u]

@@ -145,7 +145,7 @@ def _transpose_into(src: np.ndarray, dst: np.ndarray, nyp: int, nxp: int) -> Non
         for w in range(src.shape[1]):
             v = src[yy, w]
             while v != U0:
-                t = int(trailing_zeros(v))
+                t = int(trailing_zeros(v))  # type: ignore[call-arg]
                 v &= v - U1
                 xx = (w << 6) + t
                 if xx < nxp:
@@ -257,7 +257,7 @@ def _scan_fwd(A: np.ndarray, EV: np.ndarray, plane: int, use_ev: bool, L: int, r
             s &= ALL << np.uint64(p & 63)
             first = False
         if s != U0:
-            q = (w << 6) + int(trailing_zeros(s))
+            q = (w << 6) + int(trailing_zeros(s))  # type: ignore[call-arg]
             return q, ((b >> np.uint64(q & 63)) & U1) != U0
         w += 1
 
@@ -287,7 +287,7 @@ def _scan_bwd(A: np.ndarray, EV: np.ndarray, plane: int, use_ev: bool, L: int, r
             s &= ALL >> np.uint64(63 - (p & 63))
             first = False
         if s != U0:
-            q = (w << 6) + 63 - int(leading_zeros(s))
+            q = (w << 6) + 63 - int(leading_zeros(s))  # type: ignore[call-arg]
             return q, ((b >> np.uint64(q & 63)) & U1) != U0
         w -= 1
 
@@ -360,7 +360,7 @@ def _jump_straight(rows: np.ndarray, cols: np.ndarray, ev_rows: np.ndarray,
 def _is_goal(gkeys: np.ndarray, key: int) -> int:
     j = np.searchsorted(gkeys, key)
     if j < gkeys.shape[0] and gkeys[j] == key:
-        return j
+        return int(j)
     return -1
 
 
@@ -404,7 +404,7 @@ def _jump_diag(rows: np.ndarray, cols: np.ndarray, ev_rows: np.ndarray, ev_cols:
 @njit(cache=True, inline="always")
 def _hash(key: int, mask: int) -> int:
     h = np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)
-    return np.int64((h >> np.uint64(29)) & np.uint64(mask))
+    return int(np.int64((h >> np.uint64(29)) & np.uint64(mask)))
 
 
 @njit(cache=True)

@@ -18,8 +18,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .base import NO_PATH, SOLVED, TIMEOUT, Option, PlannerSpecs, Status
-from .grid import GRID_OPTIONS, GridPlanner, GridQuery, SearchOutcome
+from .grid import GRID_OPTIONS, GridPlanner, GridQuery, Lattice, SearchOutcome
 
+#: The arrays of a JumpBits, in its constructor's order (after the shape).
+_BIT_PLANES = ("rows", "cols", "between", "ev_rows", "ev_cols")
 #: An empty level-change array: the kernel then checks no column between levels.
 _EMPTY = np.zeros(0, np.uint8)
 
@@ -71,18 +73,40 @@ class _GridAStar(GridPlanner):
         return (self.config["search"] == "jps" and bool(self.config["corner_cutting"])
                 and self.config["heuristic"] != "manhattan")
 
-    def _search_jps(self, query: GridQuery) -> SearchOutcome:
+    def _bits(self, lat: Lattice, three: bool) -> Any:
         from ..geometry.derived import derived
-        from ._astar_core import HEURISTICS
-        from ._jps_core import build_bits, search
+        from ._jps_core import build_bits
 
-        lat = query.lattice
-        three = bool(query.three_d and lat.shape[0] > 1)
         # the paper's protocol checks no column between levels (as the plain A*)
         nl, ny, nx = lat.shape
         between = lat.between if lat.certified else np.zeros((max(nl - 1, 0), ny, nx), np.uint8)
-        bits = derived(lat, "jump-bits", three,
-                       lambda: build_bits(lat.blocked, between, three))
+        return derived(lat, "jump-bits", three, lambda: build_bits(lat.blocked, between, three))
+
+    def cache_arrays(self, lat: Lattice) -> dict[str, np.ndarray]:
+        if not self._jps:
+            return {}
+        three = bool(self.three_d and lat.shape[0] > 1)
+        b = self._bits(lat, three)
+        return {f"jps_{name}": getattr(b, name) for name in _BIT_PLANES}
+
+    def restore_arrays(self, lat: Lattice, arrays: dict[str, np.ndarray]) -> None:
+        from ..geometry.derived import derived
+        from ._jps_core import JumpBits
+
+        if not all(f"jps_{name}" in arrays for name in _BIT_PLANES):
+            return
+        three = bool(self.three_d and lat.shape[0] > 1)
+        bits = JumpBits(lat.shape, *(arrays[f"jps_{name}"] for name in _BIT_PLANES))
+        if bits.three_d == three:
+            derived(lat, "jump-bits", three, lambda: bits)
+
+    def _search_jps(self, query: GridQuery) -> SearchOutcome:
+        from ._astar_core import HEURISTICS
+        from ._jps_core import search
+
+        lat = query.lattice
+        three = bool(query.three_d and lat.shape[0] > 1)
+        bits = self._bits(lat, three)
         t0 = time.perf_counter()
         cost, exp, path, si, gi, timed_out, records = search(
             bits, lat.grid.resolution, np.asarray(lat.levels, np.float64),

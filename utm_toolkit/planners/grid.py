@@ -76,6 +76,10 @@ BAND_LEVELS = 25
 #: cannot take it.
 NEARBY_NODES = 8
 
+#: Above this many cells per level, terminals check a point's column exactly against the
+#: World instead of computing the grid's column mask (a distance transform of every level).
+COLUMN_MASK_MAX_CELLS = 4_000_000
+
 #: Options every grid planner has (a subclass appends its own).
 GRID_OPTIONS: tuple[Option, ...] = (
     Option("reduce", int, 1, "group K x K cells into one before searching (any occupied -> "
@@ -88,6 +92,9 @@ GRID_OPTIONS: tuple[Option, ...] = (
            "cell size when rasterising a World (0 = the default, 1 m; never coarsened: a "
            "request that does not fit the memory is refused with the resolution that fits)",
            min=0.0, max=1000.0),
+    Option("cache_dir", str, "",
+           "directory of the disk cache of large prepared lattices ('' = $UTM_CACHE_DIR or "
+           "~/.cache/utm-toolkit; 'off' = no cache)"),
     Option("band_step_m", float, 0.0,
            "vertical spacing (m) of the lattice in band airspace (0 = automatic: the band's "
            f"height / {BAND_LEVELS - 1}, at least one cell)", min=0.0, max=1000.0),
@@ -326,6 +333,42 @@ def prepare_lattice(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
                    certified, float(margin), int(paper_inflation), ms, comps)
 
 
+def _lattice_arrays(lat: Lattice) -> dict[str, np.ndarray]:
+    """What the disk cache keeps of a lattice: restrictions and the occupancy (bit-packed)."""
+    return {"blocked": lat.blocked, "between": lat.between,
+            "occupancy": np.packbits(lat.grid.data.reshape(-1))}
+
+
+def _lattice_meta(lat: Lattice) -> dict[str, Any]:
+    g = lat.grid
+    return {"shape": list(g.shape), "resolution": g.resolution, "origin": list(g.origin),
+            "levels": list(g.levels), "source": g.source, "vertical": g.vertical,
+            "reduce_factor": g.reduce_factor, "reduce_padding": list(g.reduce_padding),
+            "certified": lat.certified, "margin_m": lat.margin_m,
+            "paper_inflation": lat.paper_inflation,
+            "component_margins": [m for _, m in lat.components]}
+
+
+def _lattice_from_arrays(arrays: dict[str, np.ndarray], meta: dict[str, Any],
+                         ms: float) -> Lattice:
+    """A lattice reloaded from the disk cache. Its occupancy has no per-cell obstacle
+    altitudes (so its column masks are the conservative band ones; terminals then rely on
+    the exact checks against the World, as they do wherever the grid refuses)."""
+    shape = tuple(int(v) for v in meta["shape"])
+    n = shape[0] * shape[1] * shape[2]
+    occ = np.unpackbits(arrays["occupancy"], count=n).reshape(shape).astype(bool)
+    grid = OccupancyGrid(occ, float(meta["resolution"]), tuple(meta["origin"]),
+                         tuple(float(v) for v in meta["levels"]), source=str(meta["source"]),
+                         vertical=str(meta["vertical"]), reduce_factor=int(meta["reduce_factor"]),
+                         reduce_padding=tuple(meta["reduce_padding"]))
+    blocked, between = arrays["blocked"], arrays["between"]
+    if blocked.shape != shape or blocked.dtype != np.uint8 or between.dtype != np.uint8:
+        raise ValueError("restriction arrays do not match the grid")
+    margins = meta["component_margins"]
+    return Lattice(grid, blocked, between, bool(meta["certified"]), float(meta["margin_m"]),
+                   int(meta["paper_inflation"]), ms, tuple((grid, float(m)) for m in margins))
+
+
 # ============================================================================ queries
 @dataclass(frozen=True)
 class Terminal:
@@ -431,18 +474,24 @@ class GridPlanner(BasePlanner):
             return derived(grid, "band-levels", keep, lambda: grid.select_levels(idx))
         world = problem.world
         assert world is not None
-        if air.kind == "levels":
-            levels = air.levels_within(world.levels)
-        else:
-            if paper:
-                raise PlanningError("the paper's protocol plans on the flight levels; it "
-                                    f"cannot honour airspace {air}")
-            levels = band_levels(air, self.config["band_step_m"], self.resolution_m)
+        levels = self._world_levels(problem)
         model = problem.clearance
         groups = 1 if (paper or model is None or model.uniform) else 1 + len(model.groups)
         check_planning_fits(world, self.resolution_m, len(levels), three_d=self.three_d,
                             groups=groups)
         return planning_grid(world, self.resolution_m, paper=paper, levels=levels)
+
+    def _world_levels(self, problem: Problem) -> tuple[float, ...]:
+        """The levels a World is rasterised at in the problem's airspace."""
+        air = problem.space
+        world = problem.world
+        assert world is not None
+        if air.kind == "levels":
+            return tuple(air.levels_within(world.levels))
+        if self.config["paper_inflation"] >= 0:
+            raise PlanningError("the paper's protocol plans on the flight levels; it "
+                                f"cannot honour airspace {air}")
+        return tuple(band_levels(air, self.config["band_step_m"], self.resolution_m))
 
     @property
     def resolution_m(self) -> float:
@@ -450,7 +499,84 @@ class GridPlanner(BasePlanner):
         return float(self.config["resolution_m"]) or DEFAULT_RESOLUTION_M
 
     def prepare(self, problem: Problem) -> Lattice:
-        """The problem's lattice, built once per grid and settings (cached on the grid)."""
+        """The problem's lattice, built once per grid and settings (cached on the grid; a
+        large World's also on disk, see :mod:`.lattice_cache`)."""
+        fields = self._cache_fields(problem)
+        if fields is not None:
+            from .lattice_cache import key_text
+
+            assert problem.world is not None
+            return self.derived(problem.world, ("disk", key_text(fields)),
+                                lambda: self._disk_lattice(problem, fields))
+        return self._prepare_grid(problem)
+
+    # ------------------------------------------------------------------ disk cache
+    def cache_arrays(self, lat: Lattice) -> dict[str, np.ndarray]:
+        """Arrays a subclass derives from a lattice and wants kept in the disk cache beside
+        it (default none); :meth:`restore_arrays` gets them back on reload."""
+        return {}
+
+    def restore_arrays(self, lat: Lattice, arrays: dict[str, np.ndarray]) -> None:
+        """Put the arrays of :meth:`cache_arrays` back on a reloaded lattice."""
+
+    def _cache_fields(self, problem: Problem) -> dict[str, Any] | None:
+        """The disk-cache key of the problem's lattice, or None when it is not cached (a
+        given grid, per-building margins, a small lattice, the cache off)."""
+        from . import lattice_cache as lc
+
+        world = problem.world
+        model = problem.clearance
+        if problem.grid is not None or world is None or lc.cache_dir(
+                str(self.config["cache_dir"])) is None:
+            return None
+        paper = self.config["paper_inflation"] >= 0
+        if not paper and model is not None and not model.uniform:
+            return None
+        regulation = None if model is None else model.regulation
+        if regulation is not None and " at 0x" in repr(regulation):
+            return None  # no stable description of it
+        levels = self._world_levels(problem)
+        res = self.resolution_m
+        xmin, ymin, _, xmax, ymax, _ = world.bounds
+        nodes = len(levels) * math.ceil((xmax - xmin) / res) * math.ceil((ymax - ymin) / res)
+        if nodes < lc.MIN_NODES:
+            return None
+        margin = problem.margin_m if model is None else model.max_margin_m
+        return {"kind": "grid-lattice", "planner": type(self).__name__,
+                "world": lc.world_digest(world), "resolution_m": res, "levels": list(levels),
+                "vertical": "section" if paper else "band", "margin_m": margin,
+                "problem_margin_m": problem.margin_m,
+                "regulation": None if regulation is None else repr(regulation),
+                "reduce": int(self.config["reduce"]),
+                "paper_inflation": int(self.config["paper_inflation"]),
+                "three_d": self.three_d}
+
+    def _disk_lattice(self, problem: Problem, fields: dict[str, Any]) -> Lattice:
+        from . import lattice_cache as lc
+
+        directory = lc.cache_dir(str(self.config["cache_dir"]))
+        assert directory is not None
+        path = lc.path_for(directory, fields)
+        t0 = time.perf_counter()
+        got = lc.load(path, fields)
+        if got is not None:
+            arrays, meta = got
+            try:
+                lat = _lattice_from_arrays(arrays, meta, (time.perf_counter() - t0) * 1e3)
+                self.restore_arrays(lat, arrays)
+                return lat
+            except (KeyError, ValueError, TypeError) as e:
+                import warnings
+
+                warnings.warn(f"lattice cache {path.name}: unusable ({e}); rebuilding it",
+                              lc.CacheWarning, stacklevel=2)
+        lat = self._prepare_grid(problem)
+        arrays = _lattice_arrays(lat)
+        arrays.update(self.cache_arrays(lat))
+        lc.save(path, fields, arrays, _lattice_meta(lat))
+        return lat
+
+    def _prepare_grid(self, problem: Problem) -> Lattice:
         grid = self.grid_for(problem)
         cfg = self.config
         paper = cfg["paper_inflation"] >= 0
@@ -489,7 +615,9 @@ class GridPlanner(BasePlanner):
             col: tuple[Point3, ...] = (p,) if abs(p[2] - h) <= GROUND_TOL_M else \
                 (p, (p[0], p[1], h))
             vert = abs(p[2] - h)
-            if lat.column_ok(iy, ix, p[2], L):
+            # on a large lattice one exact column check beats a full-grid column mask
+            if (model is None or lat.shape[1] * lat.shape[2] <= COLUMN_MASK_MAX_CELLS) and \
+                    lat.column_ok(iy, ix, p[2], L):
                 out.append(Terminal((L, iy, ix), vert, col))
                 continue
             if model is None:

@@ -1,0 +1,149 @@
+"""The disk cache of prepared lattices: reloaded when it matches, rebuilt when it is stale,
+truncated or corrupt, skipped with a warning when the directory cannot be written."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from utm_toolkit.geometry.loaders.city import CityParams, generate_city
+from utm_toolkit.planners import lattice_cache as lc
+from utm_toolkit.planners.base import Problem
+from utm_toolkit.planners.grid import GridPlanner
+from utm_toolkit.planners.registry import make_planner
+from utm_toolkit.planners.run import plan
+
+START, GOAL = (-140.0, -140.0, 0.0), (140.0, 135.0, 0.0)
+
+
+@pytest.fixture(autouse=True)
+def _small_lattices_cached(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(lc, "MIN_NODES", 0)
+
+
+def _plan(cache: Path | str, name: str = "astar3d", margin: float = 3.0, seed: int = 3):
+    world = generate_city(seed, CityParams(size_m=300))  # a fresh World: nothing in memory
+    p = Problem(START, GOAL, world=world, margin_m=margin)
+    planner = make_planner(name, cache_dir=str(cache), heuristic="octile")
+    return plan(p, planner), planner.prepare(p)
+
+
+def _files(d: Path) -> list[Path]:
+    return sorted(d.glob("lattice-*.bin"))
+
+
+def _no_rebuild(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(self: GridPlanner, problem: Problem) -> None:
+        raise AssertionError("the lattice was rebuilt instead of reloaded")
+
+    monkeypatch.setattr(GridPlanner, "_prepare_grid", refuse)
+
+
+@pytest.mark.parametrize("name", ["astar3d", "astar2d"])
+def test_a_lattice_is_saved_once_and_reloaded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                              name: str) -> None:
+    r1, lat1 = _plan(tmp_path, name)
+    assert r1.solved and len(_files(tmp_path)) == 1
+    with monkeypatch.context() as m:
+        _no_rebuild(m)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            r2, lat2 = _plan(tmp_path, name)
+    assert lat2 is not lat1
+    assert np.array_equal(lat2.blocked, lat1.blocked)
+    assert np.array_equal(lat2.between, lat1.between)
+    assert np.array_equal(lat2.grid.data, lat1.grid.data)
+    assert r2.solved and r2.length_m == pytest.approx(r1.length_m, rel=1e-12)
+    assert r2.waypoints == r1.waypoints
+    assert r2.min_clearance_m is not None and r2.min_clearance_m >= 3.0 - 1e-6
+
+
+def test_other_settings_and_worlds_get_their_own_file(tmp_path: Path) -> None:
+    _plan(tmp_path)
+    _plan(tmp_path, margin=4.0)
+    _plan(tmp_path, seed=4)
+    assert len(_files(tmp_path)) == 3
+
+
+def _damage_and_replan(tmp_path: Path, damage, match: str) -> None:
+    r1, _ = _plan(tmp_path)
+    (f,) = _files(tmp_path)
+    size = f.stat().st_size
+    damage(f)
+    with pytest.warns(lc.CacheWarning, match=match):
+        r2, _ = _plan(tmp_path)
+    assert r2.solved and r2.length_m == pytest.approx(r1.length_m, rel=1e-12)
+    assert f.stat().st_size == size  # rewritten whole
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _plan(tmp_path)  # and now trusted again
+
+
+def test_a_truncated_file_is_rebuilt(tmp_path: Path) -> None:
+    def cut(f: Path) -> None:
+        data = f.read_bytes()
+        f.write_bytes(data[:len(data) // 2])
+
+    _damage_and_replan(tmp_path, cut, "truncated")
+
+
+def test_a_corrupt_payload_is_rebuilt(tmp_path: Path) -> None:
+    def flip(f: Path) -> None:
+        data = bytearray(f.read_bytes())
+        data[-100] ^= 0xFF
+        f.write_bytes(bytes(data))
+
+    _damage_and_replan(tmp_path, flip, "checksum")
+
+
+def test_a_garbage_file_is_rebuilt(tmp_path: Path) -> None:
+    def garbage(f: Path) -> None:
+        n = f.stat().st_size
+        f.write_bytes(np.random.default_rng(0).bytes(n))
+
+    _damage_and_replan(tmp_path, garbage, "corrupt")
+
+
+def test_a_stale_file_is_rebuilt(tmp_path: Path) -> None:
+    """Another format version, or the key of another world under this name."""
+    def old_version(f: Path) -> None:
+        data = f.read_bytes()
+        f.write_bytes(data.replace(b'"version": 1', b'"version": 0', 1))
+
+    _damage_and_replan(tmp_path, old_version, "stale")
+
+    # another world's file under this world's name (e.g. a copied cache directory)
+    other = tmp_path / "other"
+    _plan(other, seed=4)
+    (mine,) = _files(tmp_path)
+    (theirs,) = _files(other)
+    theirs.replace(mine)
+    header = json.loads(mine.read_bytes()[16:16 + int.from_bytes(mine.read_bytes()[8:16],
+                                                                    "little")])
+    assert '"world"' in header["key"]
+    with pytest.warns(lc.CacheWarning, match="another world or other settings"):
+        r, _ = _plan(tmp_path)
+    assert r.solved
+
+
+def test_an_unwritable_cache_directory_warns_and_plans_without(tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory")
+    with pytest.warns(lc.CacheWarning, match="cannot write"):
+        r, _ = _plan(blocker / "cache")
+    assert r.solved
+
+
+def test_the_cache_can_be_turned_off(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("UTM_CACHE_DIR", "off")
+    r, _ = _plan("")
+    assert r.solved
+    assert lc.cache_dir("") is None
+    monkeypatch.setenv("UTM_CACHE_DIR", str(tmp_path))
+    assert lc.cache_dir("") == tmp_path
+    _plan("")
+    assert len(_files(tmp_path)) == 1

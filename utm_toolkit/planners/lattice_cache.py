@@ -1,0 +1,210 @@
+"""The prepared lattice of a World on disk: built once (rasterising and restricting a city at
+1 m takes tens of seconds), reloaded in seconds, never trusted blindly.
+
+One file per (world, settings): a JSON header (magic, format version, the key fields, each
+array's dtype, shape, offset and CRC-32) and the arrays' raw bytes. A file whose header does
+not parse, whose version or key differs (another world, margin, resolution, levels, protocol,
+code version), whose size is not what the header says (truncated) or whose checksums fail
+(corrupt) is not used: the lattice is rebuilt and the file rewritten. Files are written to a
+temporary name and renamed, so a crash leaves no half file under the real name. A cache
+directory that cannot be created or written gives one warning and no cache.
+
+The directory is the planner option ``cache_dir``, else ``$UTM_CACHE_DIR``, else
+``$XDG_CACHE_HOME/utm-toolkit`` (``~/.cache/utm-toolkit``); ``off`` disables it. Only
+lattices of at least :data:`MIN_NODES` nodes are cached: smaller ones are rebuilt faster
+than a file is checked.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import struct
+import tempfile
+import warnings
+import zlib
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._version import __version__
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..geometry.world import World
+
+#: Bump when the file layout or what a lattice means changes.
+FORMAT_VERSION = 1
+MAGIC = b"UTMLAT01"
+#: Lattices with fewer nodes are not cached.
+MIN_NODES = 4_000_000
+_LEN = struct.Struct("<Q")
+
+
+class CacheWarning(UserWarning):
+    """The lattice cache could not be used (the planner goes on without it)."""
+
+
+def cache_dir(option: str = "") -> Path | None:
+    """The cache directory (see the module docstring), or None when the cache is off."""
+    v = (option or os.environ.get("UTM_CACHE_DIR", "")).strip()
+    if v.lower() in ("off", "none", "0", "false"):
+        return None
+    if v:
+        return Path(v).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME", "").strip() or str(Path.home() / ".cache")
+    return Path(base) / "utm-toolkit"
+
+
+def world_digest(world: World) -> str:
+    """A digest of everything a World's rasters depend on (shapes, heights, kinds, bounds,
+    levels, zones), cached on the world. Meshes are hashed only when they are the shape."""
+    from ..geometry.derived import derived
+
+    def build() -> str:
+        h = hashlib.sha256()
+
+        def put(v: Any) -> None:
+            if v is None:
+                h.update(b"N")
+            elif isinstance(v, np.ndarray):
+                a = np.ascontiguousarray(v)
+                h.update(f"A{a.dtype.str}{a.shape}".encode())
+                h.update(a.tobytes())
+            else:
+                h.update(repr(v).encode())
+            h.update(b"|")
+
+        put(tuple(world.bounds))
+        put(tuple(world.levels))
+        for group in (world.buildings, world.zones):
+            put(len(group))
+            for b in group:
+                put((b.kind, tuple(b.also), bool(b.is_box), b.box_extents, b.cylinder,
+                     b.base_m, b._top))
+                put(None if b.box_transform is None else np.asarray(b.box_transform, float))
+                put(None if b.cylinder_transform is None
+                    else np.asarray(b.cylinder_transform, float))
+                if b.footprint is not None:
+                    h.update(b.footprint.wkb)
+                elif not (b.analytic_box or b.is_cylinder):
+                    m = b.mesh
+                    put(np.asarray(m.vertices, float))
+                    put(np.asarray(m.faces, np.int64))
+        return h.hexdigest()
+
+    return derived(world, "world-digest", (), build)
+
+
+def key_text(fields: dict[str, Any]) -> str:
+    """The key fields as canonical JSON (what the header stores and compares)."""
+    return json.dumps(fields, sort_keys=True, separators=(",", ":"), default=repr)
+
+
+def path_for(directory: Path, fields: dict[str, Any]) -> Path:
+    digest = hashlib.sha256(key_text(fields).encode()).hexdigest()[:24]
+    return directory / f"lattice-{digest}.bin"
+
+
+def _raw(a: np.ndarray) -> memoryview:
+    """The bytes of a C-contiguous array, as a writable view (empty arrays too)."""
+    return memoryview(a.reshape(-1).view(np.uint8))  # type: ignore[arg-type]
+
+
+def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
+         meta: dict[str, Any]) -> bool:
+    """Write ``arrays`` under the key ``fields``; False (and a warning) when it cannot."""
+    entries = []
+    offset = 0
+    for name, a in arrays.items():
+        a = np.ascontiguousarray(a)
+        arrays[name] = a
+        entries.append({"name": name, "dtype": a.dtype.str, "shape": list(a.shape),
+                        "offset": offset, "nbytes": int(a.nbytes),
+                        "crc32": zlib.crc32(_raw(a))})
+        offset += int(a.nbytes)
+    header = json.dumps({"version": FORMAT_VERSION, "code": __version__,
+                         "key": key_text(fields), "arrays": entries, "meta": meta,
+                         "data_bytes": offset}).encode()
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".bin", dir=path.parent)
+        with os.fdopen(fd, "wb") as f:
+            f.write(MAGIC)
+            f.write(_LEN.pack(len(header)))
+            f.write(header)
+            for a in arrays.values():
+                f.write(_raw(a))
+        os.replace(tmp, path)
+        return True
+    except OSError as e:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        warnings.warn(f"lattice cache {path.parent}: cannot write ({e.strerror or e}); "
+                      "planning without a cache", CacheWarning, stacklevel=3)
+        return False
+
+
+def load(path: Path, fields: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
+    """The arrays and meta stored at ``path`` under exactly the key ``fields``; None when
+    there is no such file. A stale, truncated or corrupt file gives a warning and None."""
+    try:
+        f = open(path, "rb")  # noqa: SIM115 - closed below
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        warnings.warn(f"lattice cache {path}: cannot read ({e.strerror or e}); rebuilding",
+                      CacheWarning, stacklevel=3)
+        return None
+    with f:
+        why = _check(f, path, fields)
+        if isinstance(why, str):
+            warnings.warn(f"lattice cache {path.name}: {why}; rebuilding it", CacheWarning,
+                          stacklevel=3)
+            return None
+        return why
+
+
+def _check(f: Any, path: Path, fields: dict[str, Any]
+           ) -> str | tuple[dict[str, np.ndarray], dict[str, Any]]:
+    size = os.fstat(f.fileno()).st_size
+    head = f.read(len(MAGIC) + _LEN.size)
+    if len(head) < len(MAGIC) + _LEN.size or head[:len(MAGIC)] != MAGIC:
+        return "not a lattice cache file (corrupt)"
+    (n,) = _LEN.unpack(head[len(MAGIC):])
+    if n > 1 << 24:
+        return "header length out of range (corrupt)"
+    raw = f.read(n)
+    try:
+        header = json.loads(raw)
+        entries = header["arrays"]
+        data_bytes = int(header["data_bytes"])
+    except (ValueError, KeyError, TypeError):
+        return "unreadable header (corrupt or truncated)"
+    if header.get("version") != FORMAT_VERSION or header.get("code") != __version__:
+        return (f"written by format {header.get('version')} / version {header.get('code')} "
+                f"(stale: this is format {FORMAT_VERSION} / {__version__})")
+    if header.get("key") != key_text(fields):
+        return "another world or other settings (stale)"
+    start = len(MAGIC) + _LEN.size + n
+    if size != start + data_bytes:
+        return f"{size} bytes, expected {start + data_bytes} (truncated)"
+    out: dict[str, np.ndarray] = {}
+    try:
+        for e in entries:
+            a = np.empty(tuple(e["shape"]), np.dtype(e["dtype"]))
+            if a.nbytes != e["nbytes"]:
+                return "array sizes disagree (corrupt)"
+            buf = _raw(a)
+            if a.nbytes and f.readinto(buf) != a.nbytes:
+                return "short read (truncated)"
+            if zlib.crc32(buf) != e["crc32"]:
+                return f"checksum of {e['name']} fails (corrupt)"
+            out[e["name"]] = a
+    except (KeyError, TypeError, ValueError) as exc:
+        return f"bad array entry ({exc}) (corrupt)"
+    return out, dict(header.get("meta") or {})
