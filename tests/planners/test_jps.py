@@ -86,6 +86,10 @@ def _compare(blocked: np.ndarray, between: np.ndarray, res: float, levels: tuple
         assert tuple(path[0]) == S[si][0] and tuple(path[-1]) == G[gi][0]
         grid_cost = _path_cost(path, blocked, between, res, lv, three)
         assert grid_cost + S[si][1] + G[gi][1] == pytest.approx(cj, rel=1e-12, abs=1e-9)
+        if q % 5 == 0:  # a bound (astar2d: the best level so far) prunes exactly
+            above = jps.search(bits[three], res, lv, S, G, heur, three, bound=cj + 1e-6)
+            below = jps.search(bits[three], res, lv, S, G, heur, three, bound=cj - 1e-6)
+            assert above[0] == pytest.approx(cj, rel=1e-12) and math.isinf(below[0])
     return solved
 
 

@@ -477,7 +477,8 @@ def jps_search(rows: np.ndarray, cols: np.ndarray, between: np.ndarray, ev_rows:
                ev_cols: np.ndarray, three_d: bool, ny: int, nx: int, res: float,
                levels: np.ndarray, dzmin: float, starts: np.ndarray, start_g: np.ndarray,
                goals: np.ndarray, goal_c: np.ndarray, target: int, h_add: float,
-               heuristic: int, weight: float, deadline: float, check_every: int, cap: int):
+               heuristic: int, weight: float, prune: float, deadline: float, check_every: int,
+               cap: int):
     """Jump-point search from ``starts`` (padded node keys, initial costs ``start_g``) to
     ``goals`` (sorted padded keys, leg costs ``goal_c``); see the module docstring.
 
@@ -554,6 +555,8 @@ def jps_search(rows: np.ndarray, cols: np.ndarray, between: np.ndarray, ev_rows:
     best_goal = -1
     expansions = 0
     while size > 0:
+        if heap[0] >= prune:
+            break  # nothing open can beat the bound: no route shorter than it
         n = _heap_pop(heap, size)
         size -= 1
         if n < 0:
@@ -673,7 +676,7 @@ def jps_search(rows: np.ndarray, cols: np.ndarray, between: np.ndarray, ev_rows:
                 hcap = heap.shape[0] // 2
             _heap_push(heap, size, g2 + weight * h, j)
             size += 1
-    if best_goal < 0:
+    if best_goal < 0 or best >= prune:
         return np.inf, expansions, np.empty(0, np.int64), -1, False, npool
     count = 0
     n = best_goal
@@ -701,14 +704,16 @@ def _grow_heap(heap: np.ndarray, size: int) -> np.ndarray:
 def search(bits: JumpBits, res: float, levels: np.ndarray,
            starts: list[tuple[tuple[int, int, int], float]],
            goals: list[tuple[tuple[int, int, int], float]], heuristic: int, three_d: bool,
-           deadline: float = math.inf, check_every: int = 1024, weight: float = 1.0
+           deadline: float = math.inf, check_every: int = 1024, weight: float = 1.0,
+           bound: float = math.inf
            ) -> tuple[float, int, np.ndarray, int, int, bool, int]:
     """One query (``((L, iy, ix), leg cost m)`` starts and goals, unpadded cells).
 
     Returns ``(cost_m, expansions, path, start_index, goal_index, timed_out, records)``;
     ``path`` is the ``(N, 3)`` array of jump points (unpadded ``L, iy, ix``) from the start
     to the goal: consecutive ones are joined by a straight or diagonal run on one level or
-    by one level change.
+    by one level change. With a finite ``bound`` (m, weight 1) the search gives up, returning
+    no route, as soon as no open node can lead to a route cheaper than it.
     """
     from ._astar_core import heuristic_between
 
@@ -744,7 +749,8 @@ def search(bits: JumpBits, res: float, levels: np.ndarray,
     cost, exp, path, sk, timed_out, records = jps_search(
         bits.rows, bits.cols, bits.between, bits.ev_rows, bits.ev_cols, bool(three_d), ny, nx,
         float(res), lv, dzmin, s_keys, s_cost, g_sorted, c_sorted, target, h_add, heuristic,
-        float(weight), float(min(deadline, 1e300)), int(check_every), cap)
+        float(weight), float(bound) if weight == 1.0 else math.inf,
+        float(min(deadline, 1e300)), int(check_every), cap)
     if not math.isfinite(cost) or len(path) == 0:
         return math.inf, int(exp), np.empty((0, 3), np.int64), -1, -1, bool(timed_out), \
             int(records)

@@ -112,7 +112,7 @@ class _GridAStar(GridPlanner):
             bits, lat.grid.resolution, np.asarray(lat.levels, np.float64),
             [(t.node, t.cost_m) for t in query.starts], [(t.node, t.cost_m) for t in query.goals],
             HEURISTICS[self.config["heuristic"]], three, deadline=query.deadline,
-            weight=float(self.config["weight"]))
+            weight=float(self.config["weight"]), bound=query.bound)
         ms = (time.perf_counter() - t0) * 1e3
         if timed_out:
             status: Status = TIMEOUT

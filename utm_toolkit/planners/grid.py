@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -396,6 +396,9 @@ class GridQuery:
     goals: tuple[Terminal, ...]
     three_d: bool
     deadline: float  # time.perf_counter() value at which the budget runs out
+    #: a route no shorter than this (m, legs included) is of no use (2D: the best level's so
+    #: far); a kernel may stop early and return no route once it knows it cannot beat it
+    bound: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -741,6 +744,8 @@ class GridPlanner(BasePlanner):
         per_level: list[dict[str, Any]] = []
         timed_out = False
         for q in queries:
+            if best is not None:
+                q = replace(q, bound=best[0] + 1e-9)
             out = self.search(q)
             expansions += out.expansions
             search_ms += out.search_ms
@@ -751,6 +756,8 @@ class GridPlanner(BasePlanner):
                 timed_out = True
                 per_level.append(entry)
                 break
+            if out.status is NO_PATH and math.isfinite(q.bound):
+                entry["status"] = "no_shorter_route"
             if out.status is SOLVED:
                 pts = self._route(q, out)
                 length = route_length(pts)
