@@ -78,7 +78,7 @@ NEARBY_NODES = 8
 
 #: Above this many cells per level, terminals check a point's column exactly against the
 #: World instead of computing the grid's column mask (a distance transform of every level).
-COLUMN_MASK_MAX_CELLS = 4_000_000
+COLUMN_MASK_MAX_CELLS = 1_000_000
 
 #: Options every grid planner has (a subclass appends its own).
 GRID_OPTIONS: tuple[Option, ...] = (
