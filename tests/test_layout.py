@@ -20,15 +20,17 @@ ROOT = Path(utm_toolkit.__file__).parent
 
 #: Rank of each part of the package: a part may import only parts of lower rank (and itself).
 #: ``<root>`` is the package ``__init__`` (its version and lazy export table).
+#: ``io`` (the input/output layer) sits just above the errors: every part reads through it.
 RANKS = {
-    "errors": 0, "_version": 0, "<root>": 1,
-    "geometry": 1, "dynamics": 1,
-    "planners": 2, "control": 2,
-    "sim": 3,
-    "viz": 4, "compare": 4,
-    "paper": 5,
-    "cli": 6,
-    "demo": 7,
+    "errors": 0, "_version": 0,
+    "io": 1,
+    "<root>": 2, "geometry": 2, "dynamics": 2,
+    "planners": 3, "control": 3,
+    "sim": 4,
+    "viz": 5, "compare": 5,
+    "paper": 6,
+    "cli": 7,
+    "demo": 8,
 }
 
 

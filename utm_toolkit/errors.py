@@ -19,6 +19,11 @@ class MapFormatError(InputError):
     """A map file (YAML, PGM, NPY) could not be read or is inconsistent."""
 
 
+class OutputError(InputError):
+    """A file or folder the user asked for could not be written (read-only, full disk, a
+    path that is not a file, a folder holding another run)."""
+
+
 class WorldError(InputError):
     """A world source (SDF, mesh, city spec) could not be loaded."""
 
@@ -40,6 +45,29 @@ class ResourceError(UTMError, MemoryError):
 
 class SimulationError(UTMError):
     """A simulation diverged or was configured outside what is stable or reachable."""
+
+
+class Terminated(BaseException):  # noqa: N818 - a signal, like KeyboardInterrupt
+    """SIGTERM (or SIGHUP) arrived. The ``utm`` command raises it in the main thread, as
+    Python raises KeyboardInterrupt for SIGINT, so ``finally`` blocks run, finished work is
+    kept and the command exits with status 128 + ``signum``. Not an error of the input."""
+
+    def __init__(self, signum: int = 15) -> None:
+        super().__init__(signum)
+        self.signum = int(signum)
+
+
+def interruption(exc: BaseException | None) -> BaseException | None:
+    """The KeyboardInterrupt or :class:`Terminated` that ``exc`` is or was caused by (its
+    ``__cause__``/``__context__`` chain), else None: native code (numba's object mode, for
+    one) may turn an interrupt into a SystemError, which must still end the command."""
+    seen = 0
+    while exc is not None and seen < 50:
+        if isinstance(exc, KeyboardInterrupt | Terminated):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+        seen += 1
+    return None
 
 
 def unknown_name(kind: str, name: str, valid: list[str] | tuple[str, ...]) -> UnknownNameError:
