@@ -111,7 +111,7 @@ def test_parse_levels() -> None:
 
 # ------------------------------------------------------------------ bad input
 def test_missing_map_file(tmp_path: Path) -> None:
-    with pytest.raises(MapFormatError, match="nope.yaml: map file not found"):
+    with pytest.raises(MapFormatError, match=r"map file .*nope.yaml: does not exist"):
         load_map(tmp_path / "nope.yaml")
 
 

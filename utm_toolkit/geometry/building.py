@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import WorldError
+from ..io.inputs import shown
+from ..io.limits import MAX_COORD_M, MAX_SIZE_M, MIN_SIZE_M
 
 if TYPE_CHECKING:  # pragma: no cover
     import trimesh
@@ -121,6 +123,13 @@ class Building:
             raise WorldError(f"mesh {name!r} has no triangles")
         if not np.isfinite(v).all():
             raise WorldError(f"mesh {name!r} has NaN or infinite vertices")
+        if np.abs(v).max() > MAX_COORD_M:
+            raise WorldError(f"mesh {name!r} has a vertex beyond +-{MAX_COORD_M:g} m of the "
+                             "origin")
+        sv = np.linalg.svd(v - v.mean(axis=0), compute_uv=False)
+        if len(sv) < 3 or not sv[2] > 1e-9 * sv[0]:
+            raise WorldError(f"mesh {name!r} is flat or degenerate (its vertices do not span "
+                             "a volume)")
         if not mesh.is_watertight:
             raise WorldError(
                 f"mesh {name!r} is not watertight; a closed surface is needed to tell inside "
@@ -142,8 +151,10 @@ class Building:
         from shapely.geometry import Polygon
 
         pts = np.asarray(footprint, float)
-        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3 or not np.isfinite(pts).all():
-            raise WorldError(f"prism {name!r}: footprint must be >= 3 finite (x, y) points")
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3 or not np.isfinite(pts).all() \
+                or np.abs(pts).max() > MAX_COORD_M:
+            raise WorldError(f"prism {name!r}: footprint must be >= 3 finite (x, y) points "
+                             f"within +-{MAX_COORD_M:g} m")
         (h,) = _check_sizes((height,), 1, f"prism {name!r}")
         poly = Polygon(pts)
         if not poly.is_valid or poly.area <= 0:
@@ -160,20 +171,25 @@ class Building:
 
 
 def _check_sizes(size: Sequence[float], n: int, what: str) -> tuple[float, ...]:
+    # FCL, trimesh and qhull get these numbers: bounded here so absurd ones never reach them.
     try:
         vals = tuple(float(v) for v in size)
-    except (TypeError, ValueError):
-        raise WorldError(f"{what}: size {size!r} is not {n} numbers") from None
+    except (TypeError, ValueError, OverflowError):
+        raise WorldError(f"{what}: size {shown(size)} is not {n} numbers") from None
     if len(vals) != n:
-        raise WorldError(f"{what}: size {size!r} has {len(vals)} values, expected {n}")
-    if not all(math.isfinite(v) and v > 0 for v in vals):
-        raise WorldError(f"{what}: sizes must be finite and > 0 m, got {list(vals)}")
+        raise WorldError(f"{what}: size {shown(size)} has {len(vals)} values, expected {n}")
+    if not all(math.isfinite(v) and MIN_SIZE_M <= v <= MAX_SIZE_M for v in vals):
+        raise WorldError(f"{what}: sizes must be numbers of metres in [{MIN_SIZE_M:g}, "
+                         f"{MAX_SIZE_M:g}], got {shown(list(vals))}")
     return vals
 
 
 def _check_transform(T: np.ndarray, what: str) -> None:
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise WorldError(f"{what}: pose must be finite (got NaN or infinite values)")
+    if np.abs(T[:3, 3]).max() > MAX_COORD_M:
+        raise WorldError(f"{what}: position {shown(T[:3, 3].tolist())} lies beyond "
+                         f"+-{MAX_COORD_M:g} m of the origin")
     R = T[:3, :3]
     if not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
         raise WorldError(f"{what}: pose rotation is not orthonormal")

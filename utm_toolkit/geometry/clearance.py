@@ -30,6 +30,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..io.inputs import shown
+from ..io.limits import MAX_MARGIN_M
 from .derived import derived
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -44,10 +46,11 @@ def check_margin(value: Any, what: str = "margin") -> float:
     """``value`` as a finite margin in metres >= 0, or an InputError naming ``what``."""
     try:
         m = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} {value!r} is not a number of metres") from None
-    if not math.isfinite(m) or m < 0:
-        raise InputError(f"{what} {value!r} must be a finite number of metres >= 0")
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{what} {shown(value)} is not a number of metres") from None
+    if not math.isfinite(m) or m < 0 or m > MAX_MARGIN_M:
+        raise InputError(f"{what} {shown(value)} must be a finite number of metres >= 0 "
+                         f"(at most {MAX_MARGIN_M:g})")
     return m
 
 

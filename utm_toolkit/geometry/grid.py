@@ -12,25 +12,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, PlanningError, ResourceError
+from ..errors import InputError, PlanningError
+from ..io.limits import MEMORY_LIMIT_BYTES as _MEMORY_LIMIT_BYTES
+from ..io.limits import check_memory
 
-#: Memory the toolkit allows itself for one grid-derived allocation before refusing (bytes).
-MEMORY_LIMIT_BYTES = int(8e9)
+#: Memory the toolkit allows itself for one grid-derived allocation before refusing (bytes);
+#: the machine's own limits may lower it (see :func:`utm_toolkit.io.memory_budget`).
+MEMORY_LIMIT_BYTES = _MEMORY_LIMIT_BYTES
 
 
-def check_allocation(n_bytes: float, what: str, limit: int = MEMORY_LIMIT_BYTES) -> None:
-    """Refuse an allocation estimated at ``n_bytes`` if it exceeds ``limit``.
+def check_allocation(n_bytes: float, what: str, limit: float | None = None,
+                     hint: str = "use a coarser --resolution, --reduce K or smaller bounds"
+                     ) -> None:
+    """Refuse an allocation estimated at ``n_bytes`` if it exceeds ``limit`` (default the
+    memory budget: :data:`MEMORY_LIMIT_BYTES` or less on a smaller machine or under
+    ``ulimit -v``); :func:`utm_toolkit.io.check_memory` under its grid name.
 
     Raises
     ------
     ResourceError
         With the estimate in GB, so the user can choose a coarser resolution.
     """
-    if n_bytes > limit:
-        raise ResourceError(
-            f"{what} needs about {n_bytes / 1e9:.1f} GB, more than the {limit / 1e9:.1f} GB "
-            "limit; use a coarser --resolution, --reduce K or smaller bounds"
-        )
+    check_memory(n_bytes, what, limit, hint)
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,6 +195,8 @@ class OccupancyGrid:
             return self
         nl, ny, nx = self.shape
         py, px = (-ny) % k, (-nx) % k
+        check_allocation(2.0 * nl * (ny + py) * (nx + px),
+                         f"reducing a {nl}x{ny}x{nx} grid by {k}", hint="use a smaller --reduce")
         data = self.data
         if py or px:
             data = np.pad(data, ((0, 0), (0, py), (0, px)), constant_values=True)
@@ -213,9 +218,14 @@ class OccupancyGrid:
             return self
         from scipy.ndimage import maximum_filter
 
-        sq = maximum_filter(self.data, size=(1, 2 * k + 1, 2 * k + 1), mode="constant", cval=0)
+        # A square wider than the grid covers it all, as does one of the grid's own size, and
+        # no level lies more than n_levels upward: clamping keeps the result and the cost.
+        nl, ny, nx = self.shape
+        ks = min(k, max(ny, nx))
+        sq = maximum_filter(self.data, size=(1, 2 * ks + 1, 2 * ks + 1), mode="constant",
+                            cval=0)
         out = sq.copy()
-        up = k // 10
+        up = min(k // 10, nl)
         for d in range(1, up + 1):
             out[d:] |= sq[:-d]
         meta = dict(self.meta)

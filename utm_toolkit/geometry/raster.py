@@ -18,11 +18,19 @@ therefore only over-restricts).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from ..errors import InputError
+from ..io.inputs import check_number, shown
+from ..io.limits import (
+    MAX_ALTITUDE_M,
+    MAX_COORD_M,
+    MAX_LEVELS,
+    MAX_RESOLUTION_M,
+    MIN_RESOLUTION_M,
+)
 from .building import Building
 from .grid import OccupancyGrid, check_allocation
 from .world import World
@@ -31,29 +39,58 @@ RULES = ("touch", "center")
 VERTICAL = ("section", "band")
 
 
-def parse_levels(spec: str | Sequence[float]) -> tuple[float, ...]:
-    """Levels from ``"55:115:10"`` (start:stop:step, stop included), ``"55,65"`` or a
-    sequence (m)."""
-    if not isinstance(spec, str):
-        vals = [float(v) for v in spec]
+def parse_levels(spec: str | float | Sequence[float], what: str = "levels",
+                 error: Callable[[str], Exception] = InputError) -> tuple[float, ...]:
+    """Level altitudes (m) from ``"55:115:10"`` (start:stop:step, stop included), ``"55,65"``,
+    one number or a sequence: finite, strictly increasing, in ``[0, MAX_ALTITUDE_M]`` and at
+    most ``MAX_LEVELS`` of them (a range's count is computed before any list is built).
+
+    Raises
+    ------
+    InputError (or ``error``)
+        Naming ``what`` and the spec.
+    """
+    def bad(why: str) -> Exception:
+        return error(f"{what} {shown(spec)}: {why}")
+
+    expected = "expected START:STOP:STEP (m, step > 0, e.g. 55:115:10) or a list (e.g. 55,65)"
+    if isinstance(spec, str):
+        text = spec.strip()
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise bad(expected)
+            lo, hi, step = (check_number(v, what, error=lambda m: bad(expected))
+                            for v in parts)
+            if step <= 0 or hi < lo:
+                raise bad(expected)
+            count = math.floor((hi - lo) / step + 1e-9) + 1
+            if count > MAX_LEVELS:
+                raise bad(f"{count:.3g} levels, more than the {MAX_LEVELS} a grid may have")
+            vals = [lo + i * step for i in range(int(count))]
+        else:
+            items = [v for v in text.split(",")]
+            if len(items) > MAX_LEVELS:
+                raise bad(f"{len(items)} levels, more than the {MAX_LEVELS} a grid may have")
+            vals = [check_number(v, what, error=lambda m: bad(expected)) for v in items]
+    elif isinstance(spec, int | float) and not isinstance(spec, bool):
+        vals = [check_number(spec, what, error=error)]
     else:
         try:
-            if ":" in spec:
-                parts = [float(p) for p in spec.split(":")]
-                if len(parts) != 3 or parts[2] <= 0 or parts[1] < parts[0]:
-                    raise ValueError
-                n = int(math.floor((parts[1] - parts[0]) / parts[2] + 1e-9)) + 1
-                vals = [parts[0] + i * parts[2] for i in range(n)]
-            else:
-                vals = [float(p) for p in spec.split(",") if p.strip()]
-        except ValueError:
-            raise InputError(
-                f"levels {spec!r}: expected START:STOP:STEP (m, step > 0) or a comma list"
-            ) from None
-    if not vals or not all(math.isfinite(v) for v in vals) or any(
-            b <= a for a, b in zip(vals, vals[1:], strict=False)):
-        raise InputError(f"levels {spec!r}: expected finite, strictly increasing altitudes (m)")
-    return tuple(vals)
+            items = list(spec)  # type: ignore[arg-type]
+        except TypeError:
+            raise bad(expected) from None
+        if len(items) > MAX_LEVELS:
+            raise bad(f"{len(items)} levels, more than the {MAX_LEVELS} a grid may have")
+        vals = [check_number(v, what, error=lambda m: bad("expected numbers of metres"))
+                for v in items]
+    if not vals:
+        raise bad(expected)
+    if any(not 0 <= v <= MAX_ALTITUDE_M for v in vals):
+        raise bad(f"altitudes must lie in [0, {MAX_ALTITUDE_M:g}] m (above the ground)")
+    if any(b <= a for a, b in zip(vals, vals[1:], strict=False)):
+        raise bad("expected finite, strictly increasing altitudes (m)")
+    return tuple(float(v) for v in vals)
 
 
 def rasterize(
@@ -98,22 +135,25 @@ def rasterize(
     if rule not in RULES:
         raise InputError(f"raster rule {rule!r}: expected one of {', '.join(RULES)}")
     lv = parse_levels(world.levels if levels is None else levels)
-    res = float(resolution)
-    if not math.isfinite(res) or res <= 0:
-        raise InputError(f"resolution {resolution!r} must be > 0 m")
+    res = check_number(resolution, "resolution", MIN_RESOLUTION_M, MAX_RESOLUTION_M, unit="m")
     if bounds is None:
         xmin, ymin, _, xmax, ymax, _ = world.bounds
     else:
         try:
-            xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+            xmin, ymin, xmax, ymax = (check_number(v, "bounds", -MAX_COORD_M, MAX_COORD_M)
+                                      for v in bounds)
         except (TypeError, ValueError):
-            raise InputError(f"bounds {bounds!r}: expected XMIN,YMIN,XMAX,YMAX in metres") from None
-        if not all(math.isfinite(v) for v in (xmin, ymin, xmax, ymax)) or not (
-                xmin < xmax and ymin < ymax):
-            raise InputError(f"bounds {bounds!r}: expected finite XMIN < XMAX, YMIN < YMAX")
+            raise InputError(f"bounds {shown(bounds)}: expected XMIN,YMIN,XMAX,YMAX, each a "
+                             f"number of metres within +-{MAX_COORD_M:g}") from None
+        if not (xmin < xmax and ymin < ymax):
+            raise InputError(f"bounds {shown(bounds)}: expected XMIN < XMAX, YMIN < YMAX")
     nx = int(math.ceil((xmax - xmin) / res - 1e-9))
     ny = int(math.ceil((ymax - ymin) / res - 1e-9))
-    check_allocation(len(lv) * nx * ny, f"rasterising {len(lv)} levels of {ny} x {nx} cells")
+    # The layers (1 byte per cell), two float64 distance rows per building window, and for
+    # buildings that are not upright boxes a float64 distance per cell and level.
+    meshy = any(not b.is_box for b in world.buildings)
+    check_allocation(len(lv) * nx * ny * (9.0 if meshy else 1.0) + 16.0 * nx * ny,
+                     f"rasterising {len(lv)} levels of {ny} x {nx} cells")
     M = len(world.buildings)
     if margins is None:
         marg = np.zeros(M)

@@ -19,6 +19,7 @@ from importlib import resources
 from typing import Any
 
 from ..errors import InputError, unknown_name
+from ..io.inputs import check_number, load_json, load_yaml
 
 #: Metres per published unit.
 UNITS_M = {"m": 1.0, "km": 1000.0, "ft": 0.3048, "nm": 1852.0, "mi": 1609.344}
@@ -168,18 +169,12 @@ def _builtin() -> dict[str, Profile]:
 
 def load_regulations(path: str) -> dict[str, Profile]:
     """Read a regulations file (YAML or JSON); see ``data/regulations.yaml`` for the format."""
-    import json
-
-    import yaml
-
-    if not os.path.isfile(path):
+    if not os.path.lexists(path):
         raise InputError(f"{path}: regulation file does not exist")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            doc = json.load(fh) if path.lower().endswith(".json") else yaml.safe_load(fh)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        raise InputError(f"{path}: cannot parse regulation file ({str(exc).splitlines()[0]})"
-                         ) from None
+    if path.lower().endswith(".json"):
+        doc = load_json(path, "regulation file")
+    else:
+        doc = load_yaml(path, "regulation file")
     return parse_regulations(doc, path)
 
 
@@ -201,6 +196,10 @@ def parse_regulations(doc: Any, path: str = "<regulations>") -> dict[str, Profil
     return out
 
 
+#: Largest distance or altitude value a regulation may state (in its own unit).
+MAX_QUANTITY = 1e6
+
+
 def _quantity(q: Any, where: str) -> Quantity:
     if not isinstance(q, dict):
         raise InputError(f"{where}: expected {{value: NUMBER, unit: UNIT}}, got {q!r}")
@@ -212,12 +211,9 @@ def _quantity(q: Any, where: str) -> Quantity:
     if unit not in UNITS_M:
         raise InputError(f"{where}: unknown unit {q['unit']!r}; expected one of "
                          f"{', '.join(UNITS_M)}")
-    try:
-        v = float(q["value"])
-    except (TypeError, ValueError):
-        raise InputError(f"{where}: value {q['value']!r} is not a number") from None
-    if not math.isfinite(v) or v < 0:
-        raise InputError(f"{where}: value {v!r} must be a finite number >= 0")
+    if isinstance(q["value"], bool):
+        raise InputError(f"{where}: value {q['value']!r} is not a number")
+    v = check_number(q["value"], f"{where}: value", 0.0, MAX_QUANTITY)
     return Quantity(v, unit, v * UNITS_M[unit])
 
 

@@ -35,7 +35,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InputError, WorldError
+from ..errors import InputError, ResourceError, WorldError
+from ..io.inputs import shown
+from ..io.limits import BUILDING_BYTES, MAX_BUILDINGS, MAX_COORD_M, MAX_LEVELS, check_memory
 from ._fcl import _fcl_object, _fcl_segment
 from ._index import _Index
 from .building import Building
@@ -61,15 +63,18 @@ class World:
 
     def __post_init__(self) -> None:
         b = tuple(float(v) for v in self.bounds)
-        if len(b) != 6 or not all(math.isfinite(v) for v in b) or not (
-            b[0] < b[3] and b[1] < b[4] and b[2] < b[5]
-        ):
+        if len(b) != 6 or not all(math.isfinite(v) and abs(v) <= MAX_COORD_M for v in b) \
+                or not (b[0] < b[3] and b[1] < b[4] and b[2] < b[5]):
             raise WorldError(
-                f"{self.source or 'world'}: bounds must be finite (xmin, ymin, zmin, xmax, "
-                f"ymax, zmax) with min < max, got {self.bounds}"
+                f"{self.source or 'world'}: bounds must be (xmin, ymin, zmin, xmax, ymax, "
+                f"zmax) with min < max, each within +-{MAX_COORD_M:g} m, got "
+                f"{shown(self.bounds)}"
             )
         self.bounds = b  # type: ignore[assignment]
         self.levels = tuple(float(v) for v in self.levels)
+        if len(self.levels) > MAX_LEVELS or not all(math.isfinite(v) for v in self.levels):
+            raise WorldError(f"{self.source or 'world'}: levels must be at most {MAX_LEVELS} "
+                             f"finite altitudes, got {shown(self.levels)}")
         self.buildings = list(self.buildings)
         self._idx: _Index | None = None
         self._fcl: Any = None
@@ -317,6 +322,14 @@ def world_from_grid(grid: OccupancyGrid, source: str = "") -> World:
     zmax = max(CEILING_M, float(lv[-1]) if nl else 0.0)
     if nl and zmax <= lv[-1]:
         zmax = float(lv[-1]) + (float(lv[-1] - lv[-2]) if nl > 1 else 1.0)
+    # Every rectangle becomes a Building (a mesh of its own): refuse a noisy grid that
+    # would make millions of them before making any.
+    if len(rects) > MAX_BUILDINGS:
+        raise ResourceError(f"{grid.source or 'grid'}: its occupied cells form {len(rects)} "
+                            f"rectangles, more than the {MAX_BUILDINGS} buildings a world may "
+                            "have; use a coarser grid (e.g. --reduce)")
+    check_memory(len(rects) * BUILDING_BYTES,
+                 f"{grid.source or 'grid'}: a world of {len(rects)} prisms")
     roof = [float(lv[k + 1]) - 1e-6 if k + 1 < nl else zmax for k in range(nl)]
     for n, (x0, x1, y0, y1, h) in enumerate(rects):
         height = roof[h - 1]

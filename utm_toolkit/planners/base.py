@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar, runtime_chec
 import numpy as np
 
 from ..errors import InputError, PlanningError, unknown_name
+from ..io.inputs import shown
+from ..io.limits import MAX_COORD_M, MAX_TIME_BUDGET_S
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.clearance import Certification, ClearanceModel
@@ -88,7 +90,9 @@ def parse_point(value: Sequence[float] | str, what: str) -> Point3:
     if len(nums) != 3:
         raise InputError(f"{what} {value!r} has {len(nums)} coordinates; expected X,Y,Z")
     if not all(math.isfinite(v) for v in nums):
-        raise InputError(f"{what} {value!r} has a NaN or infinite coordinate")
+        raise InputError(f"{what} {shown(value)} has a NaN or infinite coordinate")
+    if not all(abs(v) <= MAX_COORD_M for v in nums):  # FCL and OMPL get these numbers
+        raise InputError(f"{what} {shown(value)} lies beyond +-{MAX_COORD_M:g} m of the origin")
     return (nums[0], nums[1], nums[2])
 
 
@@ -250,8 +254,9 @@ class Problem:
             tb = float(self.time_budget_s)
         except (TypeError, ValueError):
             raise InputError(f"time budget {self.time_budget_s!r} is not a number") from None
-        if not (tb > 0) or math.isnan(tb):
-            raise InputError(f"time budget {self.time_budget_s!r} must be > 0 s")
+        if not (0 < tb <= MAX_TIME_BUDGET_S):  # OMPL's timers overflow on absurd budgets
+            raise InputError(f"time budget {shown(self.time_budget_s)} must be > 0 s and at "
+                             f"most {MAX_TIME_BUDGET_S:g} s")
         object.__setattr__(self, "time_budget_s", tb)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
             raise InputError(f"seed {self.seed!r} must be an integer")
@@ -430,8 +435,9 @@ class Option:
                 num = float(value)
             except (TypeError, ValueError):
                 raise InputError(f"{where}: expected {self.type.__name__}, got {value!r}") from None
-            if math.isnan(num):
-                raise InputError(f"{where}: expected {self.type.__name__}, got NaN")
+            if not math.isfinite(num):
+                raise InputError(f"{where}: expected a finite {self.type.__name__}, got "
+                                 f"{shown(value)}")
             if self.type is int:
                 if num != int(num):
                     raise InputError(f"{where}: expected an integer, got {value!r}")

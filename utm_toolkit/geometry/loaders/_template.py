@@ -26,14 +26,14 @@ public API (absolute imports), so it works unchanged outside the toolkit.
 from __future__ import annotations
 
 import csv
-import math
-from pathlib import Path
 
 from utm_toolkit.errors import WorldError
 from utm_toolkit.geometry.building import Building
 from utm_toolkit.geometry.loaders import LoadOptions, Source
 from utm_toolkit.geometry.raster import parse_levels
 from utm_toolkit.geometry.world import CEILING_M, PAPER_LEVELS, World, default_bounds
+from utm_toolkit.io import check_number, read_text, shown
+from utm_toolkit.io.limits import MAX_COORD_M, MAX_SIZE_M
 
 #: The header the file must start with (after comments).
 COLUMNS = ("name", "kind", "xmin", "ymin", "xmax", "ymax", "height_m")
@@ -55,11 +55,9 @@ class BoxesCsvLoader:
     def load(self, src: str, options: LoadOptions) -> Source:
         # Errors are WorldError (a UTMError): one line naming the file, the line and what
         # was expected. The CLI prints it and exits with status 2, without a traceback.
-        path = Path(src)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise WorldError(f"{src}: cannot read ({exc.strerror or exc})") from None
+        # Read through the input layer (utm_toolkit/io/README.md): regular files only (a
+        # FIFO or /dev/zero is refused, not read forever), a size cap, strict UTF-8.
+        text = read_text(src, "boxes file", max_bytes=64 << 20, error=WorldError)
         entries: list[tuple[int, list[str]]] = []  # (line number, cells), comments dropped
         for ln, line in enumerate(text.splitlines(), start=1):
             body = line.split("#", 1)[0].strip()
@@ -73,14 +71,18 @@ class BoxesCsvLoader:
                 raise WorldError(f"{src} line {ln}: expected {len(COLUMNS)} values "
                                  f"({','.join(COLUMNS)}), got {len(row)}")
             name, kind = row[0].strip(), row[1].strip() or "building"
-            try:
-                x0, y0, x1, y1, h = (float(v) for v in row[2:])
-            except ValueError:
-                raise WorldError(f"{src} line {ln}: xmin..height_m must be numbers (m), got "
-                                 f"{row[2:]}") from None
+            # Numbers within the documented limits (utm_toolkit.io.limits) before anything is
+            # built: a coordinate of 1e300 m never reaches FCL.
+            def bad(m: str, ln: int = ln, row: list[str] = row) -> WorldError:
+                return WorldError(f"{src} line {ln}: xmin..height_m must be numbers (m) "
+                                  f"within +-{MAX_COORD_M:g}, got {shown(row[2:])}")
+
+            x0, y0, x1, y1 = (check_number(v, "x", -MAX_COORD_M, MAX_COORD_M, error=bad)
+                              for v in row[2:6])
+            h = check_number(row[6], "height_m", error=bad)
             if not (x1 > x0 and y1 > y0):
                 raise WorldError(f"{src} line {ln}: expected xmin < xmax and ymin < ymax")
-            if not (math.isfinite(h) and h > 0):
+            if not (0 < h <= MAX_SIZE_M):
                 raise WorldError(f"{src} line {ln}: height_m must be > 0 m, got {h:g}")
             buildings.append(Building.box(name or f"box_{ln}", (x1 - x0, y1 - y0, h),
                                           ((x0 + x1) / 2, (y0 + y1) / 2, h / 2), kind=kind))

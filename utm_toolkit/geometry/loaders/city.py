@@ -16,9 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import WorldError
+from ...io.inputs import check_number, shown
+from ...io.limits import BUILDING_BYTES, MAX_ALTITUDE_M, MAX_BUILDINGS, MAX_SIZE_M, check_memory
 from ..building import Building
 from ..world import CEILING_M, PAPER_LEVELS, World
 from . import LoadOptions, Source
+
+#: Largest seed of a generated city (numpy's generators take any integer >= 0; this keeps
+#: the spec short).
+MAX_CITY_SEED = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -41,19 +47,22 @@ class CityParams:
 
         vals = {"size_m": self.size_m, "court_m": self.court_m, "street_m": self.street_m}
         for k, v in vals.items():
-            if not math.isfinite(v) or v <= 0:
-                raise bad(f"{k} must be > 0 m, got {v}")
+            check_number(v, f"city parameters: {k}", 0.0, MAX_SIZE_M, lo_open=True, unit="m",
+                         error=WorldError)
         for k, pair in (("building_m", self.building_m),
                         ("central_building_m", self.central_building_m)):
-            if len(pair) != 2 or not all(math.isfinite(v) and v > 0 for v in pair):
-                raise bad(f"{k} must be two sizes > 0 m, got {pair}")
-        if self.cols < 1 or self.rows < 1:
-            raise bad(f"cols and rows must be >= 1, got {self.cols}, {self.rows}")
+            if len(pair) != 2 or not all(math.isfinite(v) and 0 < v <= MAX_SIZE_M
+                                         for v in pair):
+                raise bad(f"{k} must be two sizes in (0, {MAX_SIZE_M:g}] m, got {shown(pair)}")
+        for k, n in (("cols", self.cols), ("rows", self.rows)):
+            check_number(n, f"city parameters: {k}", 1, 1000, integer=True, error=WorldError)
         lo, hi = self.height_range_m
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-            raise bad(f"height_range_m must be 0 < lo <= hi, got {self.height_range_m}")
-        if not math.isfinite(self.height_step_m) or self.height_step_m < 0:
-            raise bad(f"height_step_m must be >= 0, got {self.height_step_m}")
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi <= MAX_ALTITUDE_M):
+            raise bad(f"height_range_m must be 0 < lo <= hi <= {MAX_ALTITUDE_M:g}, got "
+                      f"{shown(self.height_range_m)}")
+        if not math.isfinite(self.height_step_m) or not 0 <= self.height_step_m <= MAX_SIZE_M:
+            raise bad(f"height_step_m must be in [0, {MAX_SIZE_M:g}], got "
+                      f"{shown(self.height_step_m)}")
         bx, by = self.building_m
         if self.cols * bx > self.court_m or self.rows * by > self.court_m:
             raise bad(f"{self.cols} x {self.rows} buildings of {bx} x {by} m do not fit a "
@@ -83,6 +92,14 @@ def generate_city(seed: int = 0, params: CityParams | None = None,
     if n % 2 == 0:
         n -= 1  # odd, so one court sits on the origin
     n = max(n, 1)
+    # Counted before anything is made: a 100 km city is 14 million buildings.
+    count = (n * n - 1) * p.cols * p.rows + 2 * p.rows
+    if count > MAX_BUILDINGS:
+        raise WorldError(f"city of {p.size_m:g} m: about {count} buildings, more than the "
+                         f"{MAX_BUILDINGS} a generated city may have; use a smaller SIZE_M "
+                         f"(at most about {_max_city_size(p):.0f} m)")
+    check_memory(count * BUILDING_BYTES, f"a generated city of {count} buildings",
+                 hint="use a smaller SIZE_M")
     rng = np.random.default_rng(int(seed))
     offs = (np.arange(n) - n // 2) * pitch
     # Building centres inside a court, relative to the court centre: columns spread to the
@@ -133,19 +150,26 @@ def generate_city(seed: int = 0, params: CityParams | None = None,
                  f"city:{seed}:{p.size_m:g}", meta)
 
 
+def _max_city_size(p: CityParams) -> float:
+    """The largest ``size_m`` whose city keeps within :data:`MAX_BUILDINGS`."""
+    per_court = p.cols * p.rows
+    n = math.isqrt(MAX_BUILDINGS // per_court)
+    n -= 1 - n % 2
+    return n * (p.court_m + p.street_m) - p.street_m
+
+
 def city_from_spec(spec: str) -> World:
-    """``city:SEED[:SIZE_M]`` -> :func:`generate_city`."""
+    """``city:SEED[:SIZE_M]`` -> :func:`generate_city` (SEED an integer >= 0, SIZE_M in
+    metres, at least one court)."""
     parts = spec.split(":")
     if parts[0] != "city" or len(parts) not in (2, 3):
-        raise WorldError(f"city spec {spec!r}: expected city:SEED[:SIZE_M]")
-    try:
-        seed = int(parts[1])
-        size = float(parts[2]) if len(parts) == 3 else 200.0
-    except ValueError:
-        raise WorldError(f"city spec {spec!r}: SEED must be an integer and SIZE_M a number"
-                         ) from None
-    if not math.isfinite(size) or size <= 0:
-        raise WorldError(f"city spec {spec!r}: SIZE_M must be > 0 m")
+        raise WorldError(f"city spec {shown(spec)}: expected city:SEED[:SIZE_M]")
+    where = f"city spec {shown(spec)}"
+    seed = check_number(parts[1], f"{where}: SEED", 0, MAX_CITY_SEED, integer=True,
+                        error=WorldError)
+    p = CityParams()
+    size = 200.0 if len(parts) == 2 else check_number(
+        parts[2], f"{where}: SIZE_M", p.court_m, MAX_SIZE_M, unit="m", error=WorldError)
     return generate_city(seed, CityParams(size_m=size))
 
 

@@ -17,12 +17,22 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from typing import Any
 
 import numpy as np
 
 from ...errors import WorldError
+from ...io.inputs import MAX_BYTES, check_file, check_number, read_bytes, shown
+from ...io.limits import (
+    MAX_ANGLE_RAD,
+    MAX_BUILDINGS,
+    MAX_COORD_M,
+    MAX_DEPTH,
+    MAX_SIZE_M,
+    MIN_SIZE_M,
+)
 from ..building import Building, pose_matrix
 from ..world import CEILING_M, PAPER_LEVELS, World, default_bounds
 from . import LoadOptions, Source
@@ -52,15 +62,22 @@ def load_sdf(path: str, levels: tuple[float, ...] = PAPER_LEVELS) -> World:
         geometry, a missing or unloadable mesh, a non-positive size or a NaN pose; the message
         names the file and the element.
     """
-    if not os.path.isfile(path):
+    if not os.path.lexists(path):
         raise WorldError(f"{path}: SDF world file does not exist")
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise WorldError(f"{path}: malformed XML ({exc})") from None
-    except OSError as exc:
-        raise WorldError(f"{path}: cannot read ({exc.strerror})") from None
+    data = read_bytes(path, "SDF world", error=WorldError)
+    root = _parse_xml(data, path)
     return _SdfReader(path, os.path.dirname(os.path.abspath(path))).load(root, levels)
+
+
+def _parse_xml(data: bytes | str, name: str) -> ET.Element:
+    """Parse SDF text; expat refuses entity-expansion bombs and never fetches external
+    entities, so the errors are one line."""
+    try:
+        return ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise WorldError(f"{name}: malformed XML ({str(exc)[:160]})") from None
+    except (ValueError, RecursionError, MemoryError) as exc:
+        raise WorldError(f"{name}: unreadable XML ({type(exc).__name__})") from None
 
 
 class SdfLoader:
@@ -80,11 +97,7 @@ class SdfLoader:
 def parse_sdf_string(text: str, name: str = "<string>",
                      levels: tuple[float, ...] = PAPER_LEVELS, base_dir: str = ".") -> World:
     """Like :func:`load_sdf` for SDF text (mesh URIs resolve against ``base_dir``)."""
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise WorldError(f"{name}: malformed XML ({exc})") from None
-    return _SdfReader(name, base_dir).load(root, levels)
+    return _SdfReader(name, base_dir).load(_parse_xml(text, name), levels)
 
 
 #: A <state> entry: model world pose (or None), link world poses, model scale.
@@ -103,17 +116,28 @@ class _SdfReader:
     # ---------------------------------------------------------------- parsing helpers
     def floats(
         self, el: ET.Element | None, n: int, where: str, default: list[float],
+        limit: float = MAX_COORD_M, empty_ok: bool = True,
     ) -> list[float]:
-        if el is None or el.text is None or not el.text.strip():
+        """``n`` numbers of an element's text, each finite with ``|v| <= limit``; the
+        default when the element is absent (or empty, with ``empty_ok``)."""
+        if el is None:
             return list(default)
+        if el.text is None or not el.text.strip():
+            if empty_ok:
+                return list(default)
+            raise self.err(where, f"<{el.tag}> is empty; expected {n} number(s)")
+        text = el.text.strip()
         try:
-            vals = [float(v) for v in el.text.split()]
+            vals = [float(v) for v in text.split()]
         except ValueError:
-            raise self.err(where, f"<{el.tag}> {el.text.strip()!r} is not numeric") from None
+            raise self.err(where, f"<{el.tag}> {shown(text)} is not numeric") from None
         if len(vals) != n:
             raise self.err(where, f"<{el.tag}> has {len(vals)} values, expected {n}")
         if not all(math.isfinite(v) for v in vals):
-            raise self.err(where, f"<{el.tag}> {el.text.strip()!r} has NaN or infinite values")
+            raise self.err(where, f"<{el.tag}> {shown(text)} has NaN or infinite values")
+        if any(abs(v) > limit for v in vals):
+            raise self.err(where, f"<{el.tag}> {shown(text)}: values must lie within "
+                           f"+-{limit:g}")
         return vals
 
     def pose(self, el: ET.Element | None, where: str) -> np.ndarray:
@@ -122,9 +146,19 @@ class _SdfReader:
         for attr in ("relative_to", "frame"):
             ref = el.get(attr)
             if ref not in (None, "", "world"):
-                raise self.err(where, f"<pose {attr}={ref!r}> (named frames are not supported)")
-        v = self.floats(el, 6, where, [0.0] * 6)
+                raise self.err(where, f"<pose {attr}={shown(ref)}> (named frames are not "
+                               "supported)")
+        v = self.floats(el, 6, where, [0.0] * 6, limit=max(MAX_COORD_M, MAX_ANGLE_RAD))
+        if any(abs(x) > MAX_COORD_M for x in v[:3]) or any(abs(a) > MAX_ANGLE_RAD
+                                                          for a in v[3:]):
+            raise self.err(where, f"<pose> {shown(el.text)}: positions must lie within "
+                           f"+-{MAX_COORD_M:g} m and angles within +-{MAX_ANGLE_RAD:g} rad")
         return pose_matrix(v[:3], v[3:])
+
+    def size(self, el: ET.Element | None, n: int, where: str, default: list[float]
+             ) -> list[float]:
+        """A geometry size (m): absent -> SDF's default; present -> ``n`` numbers > 0."""
+        return self.floats(el, n, where, default, limit=MAX_SIZE_M, empty_ok=False)
 
     # ---------------------------------------------------------------- world
     def load(self, root: ET.Element, levels: tuple[float, ...]) -> World:
@@ -158,8 +192,13 @@ class _SdfReader:
         plug = self._map_plugin(models_root)
         if plug:
             meta["map_plugin"] = plug
-            sx, sy = plug.get("map_size_x", 10.0), plug.get("map_size_y", 10.0)
-            cx, cy = plug.get("init_robot_x", 0.0), plug.get("init_robot_y", 0.0)
+            where = "<plugin gazebo_occupancy_map>"
+            sx, sy = (check_number(plug.get(k, 10.0), f"{self.path}: {where} <{k}>", 0.0,
+                                   2 * MAX_COORD_M, lo_open=True, unit="m", error=WorldError)
+                      for k in ("map_size_x", "map_size_y"))
+            cx, cy = (check_number(plug.get(k, 0.0), f"{self.path}: {where} <{k}>",
+                                   -MAX_COORD_M, MAX_COORD_M, unit="m", error=WorldError)
+                      for k in ("init_robot_x", "init_robot_y"))
             bounds = (cx - sx / 2, cy - sy / 2, 0.0, cx + sx / 2, cy + sy / 2, CEILING_M)
         if self.approx:
             meta["approximations"] = list(self.approx)
@@ -189,20 +228,24 @@ class _SdfReader:
                         ln.find("pose"), f"{where} link {ln.get('name')!r}")
                     for ln in m.findall("link") if ln.find("pose") is not None
                 }
-                scale = self.floats(m.find("scale"), 3, where, [1.0, 1.0, 1.0])
+                scale = self.floats(m.find("scale"), 3, where, [1.0, 1.0, 1.0],
+                                    limit=MAX_SIZE_M)
                 if not all(s > 0 for s in scale):
-                    raise self.err(where, f"<scale> must be > 0, got {scale}")
+                    raise self.err(where, f"<scale> must be > 0, got {shown(scale)}")
                 out[name] = (pose, links, scale)
         return out
 
     # ---------------------------------------------------------------- models
     def _model(self, m: ET.Element, parent: np.ndarray, prefix: str, state: dict[str, Any],
-               out: list[Building], statics: dict[str, bool], top: bool) -> None:
+               out: list[Building], statics: dict[str, bool], top: bool,
+               depth: int = 1) -> None:
         name = m.get("name")
         if not name:
             raise self.err("<model>", "a model has no name attribute")
         full = prefix + name
-        where = f"model {full!r}"
+        where = f"model {shown(full)}"
+        if depth > MAX_DEPTH:
+            raise self.err(where, f"models nested deeper than {MAX_DEPTH} levels")
         T = parent @ self.pose(m.find("pose"), where)
         st = state.get(full) if top else None
         link_state: dict[str, np.ndarray] = {}
@@ -232,8 +275,11 @@ class _SdfReader:
                     ground_only = True
                 else:
                     out.append(b)
+                    if len(out) > MAX_BUILDINGS:
+                        raise self.err(where, f"more than {MAX_BUILDINGS} geometries; a "
+                                       "world may have that many buildings")
         for sub in m.findall("model"):
-            self._model(sub, T, full + "::", state, out, statics, top=False)
+            self._model(sub, T, full + "::", state, out, statics, top=False, depth=depth + 1)
         if len(out) == n_before and not ground_only:
             raise self.err(where, "has no geometry (no link with a <collision> or <visual>)")
 
@@ -247,17 +293,18 @@ class _SdfReader:
             if shape.tag == "plane":
                 return None  # the ground
             if shape.tag == "box":
-                size = self.floats(shape.find("size"), 3, f"{where} <box>", [1.0, 1.0, 1.0])
+                size = self.size(shape.find("size"), 3, f"{where} <box>", [1.0, 1.0, 1.0])
                 size = [s * k for s, k in zip(size, scale, strict=True)]
                 if not all(s > 0 for s in size):
-                    raise self.err(f"{where} <box>", f"<size> must be > 0 m, got {size}")
+                    raise self.err(f"{where} <box>", f"<size> must be > 0 m, got "
+                                   f"{shown(size)}")
                 return Building.box(name, size, (0, 0, 0), kind=kind, transform=T)
             if shape.tag == "cylinder":
-                r = self.floats(shape.find("radius"), 1, f"{where} <cylinder>", [0.5])[0]
-                L = self.floats(shape.find("length"), 1, f"{where} <cylinder>", [1.0])[0]
+                r = self.size(shape.find("radius"), 1, f"{where} <cylinder>", [0.5])[0]
+                L = self.size(shape.find("length"), 1, f"{where} <cylinder>", [1.0])[0]
                 if r <= 0 or L <= 0:
                     raise self.err(f"{where} <cylinder>",
-                                   f"radius and length must be > 0 m, got {r}, {L}")
+                                   f"radius and length must be > 0 m, got {r:g}, {L:g}")
                 if abs(scale[0] - scale[1]) > 1e-12:
                     raise self.err(where, f"non-uniform x/y <scale> {scale} on a cylinder")
                 return Building.cylinder_building(name, r * scale[0], L * scale[2], (0, 0, 0),
@@ -265,9 +312,10 @@ class _SdfReader:
             if shape.tag == "sphere":
                 import trimesh
 
-                r = self.floats(shape.find("radius"), 1, f"{where} <sphere>", [0.5])[0]
-                if r <= 0:
-                    raise self.err(f"{where} <sphere>", f"radius must be > 0 m, got {r}")
+                r = self.size(shape.find("radius"), 1, f"{where} <sphere>", [0.5])[0]
+                if not MIN_SIZE_M <= r * max(scale) <= MAX_SIZE_M or r * min(scale) <= 0:
+                    raise self.err(f"{where} <sphere>", f"radius must be in [{MIN_SIZE_M:g}, "
+                                   f"{MAX_SIZE_M:g}] m, got {r:g}")
                 mesh = trimesh.creation.icosphere(subdivisions=3, radius=r)
                 # An icosphere is inscribed: scale so it contains the true sphere.
                 mesh.apply_scale(1.0 / np.cos(np.pi / 5 / 4))
@@ -279,8 +327,8 @@ class _SdfReader:
             if str(exc).startswith(self.path):
                 raise
             raise self.err(where, str(exc)) from None
-        raise self.err(where, f"unsupported geometry <{shape.tag}>; supported: box, cylinder, "
-                       "sphere, mesh, plane (ground)")
+        raise self.err(where, f"unsupported geometry <{shape.tag[:40]}>; supported: box, "
+                       "cylinder, sphere, mesh, plane (ground)")
 
     def _mesh(self, shape: ET.Element, T: np.ndarray, name: str, kind: str, where: str) -> Building:
         import trimesh
@@ -290,22 +338,44 @@ class _SdfReader:
             raise self.err(f"{where} <mesh>", "has no <uri>")
         path = self._resolve(uri)
         if path is None:
-            raise self.err(f"{where} <mesh>", f"mesh file {uri!r} does not exist")
-        sc = self.floats(shape.find("scale"), 3, f"{where} <mesh>", [1.0, 1.0, 1.0])
+            raise self.err(f"{where} <mesh>", f"mesh file {shown(uri)} does not exist")
+        check_file(path, f"{where} <mesh> file", error=lambda m: self.err(
+            f"{where} <mesh>", m.split(": ", 1)[-1] + f" (mesh file {shown(uri)})"),
+            max_bytes=MAX_BYTES["mesh file"])
+        sc = self.floats(shape.find("scale"), 3, f"{where} <mesh>", [1.0, 1.0, 1.0],
+                         limit=MAX_SIZE_M)
         if not all(s > 0 for s in sc):
-            raise self.err(f"{where} <mesh>", f"<scale> must be > 0, got {sc}")
+            raise self.err(f"{where} <mesh>", f"<scale> must be > 0, got {shown(sc)}")
         try:
-            mesh = trimesh.load(path, force="mesh")
+            # numpy warnings on absurd vertices would print lines of their own; the
+            # vertices are checked just below
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                mesh = trimesh.load(path, force="mesh")
         except Exception as exc:  # trimesh raises many types for bad files
-            raise self.err(f"{where} <mesh>", f"mesh file {uri!r} does not load ({exc})") from None
+            raise self.err(f"{where} <mesh>", f"mesh file {shown(uri)} does not load "
+                           f"({str(exc)[:100]})") from None
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-            raise self.err(f"{where} <mesh>", f"mesh file {uri!r} has no triangles")
+            raise self.err(f"{where} <mesh>", f"mesh file {shown(uri)} has no triangles")
+        v = np.asarray(mesh.vertices, float)
+        if not np.isfinite(v).all() or np.abs(v).max() > MAX_COORD_M:
+            raise self.err(f"{where} <mesh>", f"mesh file {shown(uri)} has a NaN, infinite or "
+                           f"farther than {MAX_COORD_M:g} m vertex")
         mesh.apply_transform(T @ np.diag([*sc, 1.0]))
         if not mesh.is_watertight:
             # Gazebo meshes are often open; the convex hull contains them, so clearances
             # measured against it are conservative. Recorded in meta['approximations'].
-            mesh = mesh.convex_hull
-            self.approx.append(f"{where}: open mesh {uri!r} replaced by its convex hull")
+            # qhull fails on flat or degenerate point sets: those have no inside at all.
+            sv = np.linalg.svd(mesh.vertices - mesh.vertices.mean(axis=0), compute_uv=False)
+            if len(mesh.vertices) < 4 or not sv[2] > 1e-9 * sv[0]:
+                raise self.err(f"{where} <mesh>", f"mesh file {shown(uri)} is open and flat "
+                               "(its vertices do not span a volume); expected a solid")
+            try:
+                mesh = mesh.convex_hull
+            except Exception as exc:  # scipy's QhullError and friends
+                raise self.err(f"{where} <mesh>", f"convex hull of open mesh {shown(uri)} "
+                               f"failed ({type(exc).__name__})") from None
+            self.approx.append(f"{where}: open mesh {shown(uri)} replaced by its convex hull")
         return Building.from_mesh(name, mesh, kind)
 
     def _resolve(self, uri: str) -> str | None:
@@ -320,7 +390,7 @@ class _SdfReader:
             cand = [uri]
         for c in cand:
             p = c if os.path.isabs(c) else os.path.join(self.base, c)
-            if os.path.isfile(p):
+            if os.path.exists(p):  # a folder or device is refused by the caller, by name
                 return p
         return None
 
