@@ -158,7 +158,7 @@ def test_trajectory_csv_round_trip(tmp_path):
     bad.write_text("t,x,y\n0,1,2\n")
     with pytest.raises(InputError, match="header"):
         read_trajectory_csv(bad)
-    with pytest.raises(InputError, match="cannot be read"):
+    with pytest.raises(InputError, match="missing.csv: does not exist"):
         read_trajectory_csv(tmp_path / "missing.csv")
 
 
@@ -203,7 +203,7 @@ def test_cruise_speed_above_the_vehicle_limit_names_it():
         fly(SHORT_ROUTE, "ardrone2", cruise_speed_m_s=20.0)
     with pytest.raises(SimulationError, match="limit is 2.3 m/s"):
         fly(SHORT_ROUTE, "crazyflie", cruise_speed_m_s=3.0)
-    with pytest.raises(InputError, match="> 0"):
+    with pytest.raises(InputError, match=">= 0.1"):
         fly(SHORT_ROUTE, "ardrone2", cruise_speed_m_s=-1.0)
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Sequence
@@ -13,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError, PlanningError
+from ..io.inputs import parse_json, read_text, shown
+from ..io.limits import MAX_PAIRS
 from ..planners.base import Airspace, Point3, Problem, parse_point
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -126,8 +127,10 @@ def random_pairs(world_or_grid: Any, n: int, seed: int, margin_m: float = 0.0, *
     InputError
         ``n < 1``, or fewer than ``n`` valid pairs found in ``max_tries`` draws.
     """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise InputError(f"number of pairs {n!r} must be an integer >= 1")
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 1 <= n <= MAX_PAIRS:
+        raise InputError(f"number of pairs {shown(n)} must be an integer in 1..{MAX_PAIRS}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"seed {shown(seed)} must be an integer >= 0")
     margin = effective_margin(world_or_grid, margin_m, regulation)
     grid = _grid_of(world_or_grid)
     world = None if world_or_grid is grid else world_or_grid
@@ -196,20 +199,18 @@ def load_pairs_file(path: str | os.PathLike[str]) -> list[tuple[Point3, Point3]]
         Naming the file and the line or entry that is malformed.
     """
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise InputError(f"--pairs-file {p}: cannot read ({exc.strerror or exc})") from None
+    if not p.exists() and not p.is_symlink():
+        raise InputError(f"--pairs-file {p}: cannot read (no such file)")
+    text = read_text(p, "pairs file")
     pairs: list[tuple[Point3, Point3]] = []
     stripped = text.lstrip()
     if stripped.startswith("[") or stripped.startswith("{"):
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"--pairs-file {p}: not valid JSON ({exc.msg}, line {exc.lineno})"
-                             ) from None
+        doc = parse_json(text, f"--pairs-file {p}")
         if not isinstance(doc, list):
             raise InputError(f"--pairs-file {p}: expected a JSON list of pairs")
+        if len(doc) > MAX_PAIRS:
+            raise InputError(f"--pairs-file {p}: {len(doc)} pairs, more than the {MAX_PAIRS} "
+                             "a comparison may have")
         for i, e in enumerate(doc):
             where = f"{p} entry {i + 1}"
             if isinstance(e, dict):
@@ -226,6 +227,9 @@ def load_pairs_file(path: str | os.PathLike[str]) -> list[tuple[Point3, Point3]]
             line = line.split("#", 1)[0].strip()
             if not line or line.lower().startswith("sx"):
                 continue
+            if len(pairs) >= MAX_PAIRS:
+                raise InputError(f"--pairs-file {p}: more than the {MAX_PAIRS} pairs a "
+                                 "comparison may have")
             parts = [v for v in line.replace(";", ",").replace(" ", ",").split(",") if v]
             if len(parts) != 6:
                 raise InputError(f"{p} line {ln}: expected 6 numbers sx,sy,sz,gx,gy,gz, "

@@ -26,6 +26,7 @@ so take-off and landing are physical rather than special cases.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
@@ -36,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, SimulationError, UnknownNameError, unknown_name
+from ..io.inputs import parse_yaml, read_text, shown
 
 GRAVITY_M_S2 = 9.81
 N_STATE = 17
@@ -206,18 +208,27 @@ _LIMIT_KEYS = (
 )
 
 
+#: Largest magnitude of any vehicle parameter (SI): far beyond any drone, small enough that
+#: the CasADi model stays in floating-point range.
+MAX_PARAMETER = 1e9
+#: Smallest non-zero magnitude (SI): a tiny drone's torque coefficient is ~1e-10 N m s^2;
+#: denormal values like 1e-310 only make the model divide by almost zero.
+MIN_PARAMETER = 1e-15
+
+
 def _number(where: str, key: str, value: Any, *, positive: bool, allow_zero: bool = False) -> float:
     if isinstance(value, bool):
-        raise InputError(f"{where}: {key} = {value!r} is not a number")
+        raise InputError(f"{where}: {key} = {shown(value)} is not a number")
     try:
         num = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}: {key} = {value!r} is not a number") from None
-    if not math.isfinite(num):
-        raise InputError(f"{where}: {key} = {value!r} must be finite")
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{where}: {key} = {shown(value)} is not a number") from None
+    if not math.isfinite(num) or abs(num) > MAX_PARAMETER or 0 < abs(num) < MIN_PARAMETER:
+        raise InputError(f"{where}: {key} = {shown(value)} must be 0 or a finite number "
+                         f"between {MIN_PARAMETER:g} and {MAX_PARAMETER:g} in magnitude")
     if positive and (num < 0 or (num == 0 and not allow_zero)):
         need = ">= 0" if allow_zero else "> 0"
-        raise InputError(f"{where}: {key} = {value!r} must be {need}")
+        raise InputError(f"{where}: {key} = {shown(value)} must be {need}")
     return num
 
 
@@ -313,8 +324,6 @@ def vehicle_template_path() -> Path:
 
 @lru_cache(maxsize=32)
 def _load_cached(name_or_path: str) -> VehicleParams:
-    import yaml
-
     presets = list_vehicles()
     if name_or_path in presets:
         res = _preset_dir().joinpath(f"{name_or_path}.yaml")
@@ -328,16 +337,11 @@ def _load_cached(name_or_path: str) -> VehicleParams:
                 f"unknown vehicle {name_or_path!r}; expected one of: {', '.join(presets)} "
                 "(or a .yaml parameter file)"
             )
-        if not path.is_file():
-            raise InputError(f"vehicle file {name_or_path!r} does not exist")
-        text = path.read_text(encoding="utf-8")
-        where = f"vehicle file {name_or_path!r}"
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        at = f" at line {line + 1}" if line is not None else ""
-        raise InputError(f"{where} is not valid YAML{at}") from None
+        if not os.path.lexists(path):
+            raise InputError(f"vehicle file {shown(name_or_path)} does not exist")
+        text = read_text(path, "vehicle file")
+        where = f"vehicle file {shown(name_or_path)}"
+    data = parse_yaml(text, where)
     params = vehicle_from_mapping(data if data is not None else {}, where)
     return replace(params, source=where)
 

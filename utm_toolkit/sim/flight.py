@@ -8,6 +8,7 @@ runs once per control period (100 Hz by default); a 2-minute flight is ~12 000 i
 
 from __future__ import annotations
 
+import io
 import math
 import sys
 import time
@@ -29,6 +30,9 @@ from ..dynamics.quad import (
     step_function,
 )
 from ..errors import InputError, SimulationError, unknown_name
+from ..io.inputs import read_text, shown
+from ..io.limits import MAX_SIM_STEPS, MIN_CRUISE_SPEED_M_S, MIN_DT_S, SIM_STEP_BYTES, check_memory
+from ..io.outputs import atomic_path, check_output_dir
 from ..planners.base import PlanResult
 from .reference import RouteReference, distance_to_polyline
 
@@ -66,8 +70,9 @@ def _validate_dt(vehicle: VehicleParams, dt_s: float) -> float:
         dt = float(dt_s)
     except (TypeError, ValueError):
         raise InputError(f"time step dt_s = {dt_s!r} is not a number of seconds") from None
-    if not math.isfinite(dt) or dt <= 0:
-        raise InputError(f"time step dt_s = {dt_s!r} must be a finite number of seconds > 0")
+    if not math.isfinite(dt) or dt < MIN_DT_S:
+        raise InputError(f"time step dt_s = {shown(dt_s)} must be a finite number of seconds "
+                         f">= {MIN_DT_S:g}")
     bound = vehicle.max_stable_dt_s
     if dt > bound:
         raise SimulationError(
@@ -184,31 +189,34 @@ def simulate(
     landed = False
     k_end = n
     t0 = time.perf_counter()
-    for k in range(n):
-        states[k] = x
-        tk = k * dt
-        on_ground = ground and x[2] < 0.01
-        if (
-            land_after_s is not None
-            and tk >= land_after_s
-            and x[2] < LANDED_Z_M
-            and math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2) < LANDED_SPEED_M_S
-        ):
-            landed = True
-            cmds[k] = veh.rotor_speed_min_rad_s  # motors to idle at touchdown
-            k_end = k + 1
-            break
-        u = np.asarray(ctrl.update(tk, x, Setpoint(P[k], V[k], A[k], yaw), on_ground), float)
-        if u.shape != (4,) or not math.isfinite(u[0] + u[1] + u[2] + u[3]):
-            raise InputError(
-                f"controller {controller_name(ctrl)} returned {np.array2string(u)} at "
-                f"t = {tk:.2f} s; expected four finite rotor speeds (rad/s)"
-            )
-        cmds[k] = u
-        if k == n - 1:
-            break
-        x = np.asarray(F(x, u, W[k])).reshape(-1)
-        check_state(x, (k + 1) * dt, runaway)
+    # A diverging state is reported by check_state (SimulationError, with the time), not
+    # by numpy warnings printed from the controller on the way there.
+    with np.errstate(all="ignore"):
+        for k in range(n):
+            states[k] = x
+            tk = k * dt
+            on_ground = ground and x[2] < 0.01
+            if (
+                land_after_s is not None
+                and tk >= land_after_s
+                and x[2] < LANDED_Z_M
+                and math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2) < LANDED_SPEED_M_S
+            ):
+                landed = True
+                cmds[k] = veh.rotor_speed_min_rad_s  # motors to idle at touchdown
+                k_end = k + 1
+                break
+            u = np.asarray(ctrl.update(tk, x, Setpoint(P[k], V[k], A[k], yaw), on_ground), float)
+            if u.shape != (4,) or not math.isfinite(u[0] + u[1] + u[2] + u[3]):
+                raise InputError(
+                    f"controller {controller_name(ctrl)} returned {np.array2string(u)} at "
+                    f"t = {tk:.2f} s; expected four finite rotor speeds (rad/s)"
+                )
+            cmds[k] = u
+            if k == n - 1:
+                break
+            x = np.asarray(F(x, u, W[k])).reshape(-1)
+            check_state(x, (k + 1) * dt, runaway)
     wall = time.perf_counter() - t0
     t = np.arange(k_end) * dt
     return SimTrace(t, states[:k_end], cmds[:k_end], P[:k_end], W[:k_end], landed, wall)
@@ -361,8 +369,9 @@ def check_flight_options(
         raise unknown_name("integrator", str(integrator), INTEGRATORS)
     dt = _validate_dt(veh, dt_s)
     cruise = veh.cruise_speed_m_s if cruise_speed_m_s is None else float(cruise_speed_m_s)
-    if not math.isfinite(cruise) or cruise <= 0:
-        raise InputError(f"cruise speed {cruise_speed_m_s!r} must be a number of m/s > 0")
+    if not math.isfinite(cruise) or cruise < MIN_CRUISE_SPEED_M_S:
+        raise InputError(f"cruise speed {shown(cruise_speed_m_s)} must be a number of m/s "
+                         f">= {MIN_CRUISE_SPEED_M_S:g}")
     if cruise > veh.max_speed_m_s:
         raise SimulationError(
             f"cruise speed {cruise:g} m/s is above what {veh.name} can reach: its limit is "
@@ -456,7 +465,15 @@ def fly(
     ref = RouteReference(
         flown, cruise, veh.max_climb_m_s, veh.max_descent_m_s, veh.max_accel_m_s2
     )
-    n = int(math.ceil((ref.duration_s + SETTLE_TIMEOUT_S) / dt)) + 1
+    steps = (ref.duration_s + SETTLE_TIMEOUT_S) / dt
+    if not steps <= MAX_SIM_STEPS:
+        raise SimulationError(
+            f"flying this route takes {ref.duration_s:.6g} s at {cruise:g} m/s: "
+            f"{steps:.3g} control steps of {dt:g} s, more than the {MAX_SIM_STEPS} a flight "
+            "may have; use a larger --dt or --cruise-speed, or a shorter route")
+    n = int(math.ceil(steps)) + 1
+    check_memory(n * SIM_STEP_BYTES, f"a flight of {n} control steps",
+                 hint="use a larger --dt or a shorter route")
     tgrid = np.arange(n) * dt
     P, V, A = ref.sample(tgrid)
     W = wind_series(n, dt, w_mean, gust, seed)
@@ -552,15 +569,21 @@ class Trajectory:
 
 def write_trajectory_csv(result: FlightResult, path: str | Path) -> Path:
     """Write ``t,x,y,z,vx,vy,vz,qw,qx,qy,qz,p,q,r,u1,u2,u3,u4`` (SI; u1..u4 are the rotor
-    speed commands in rad/s, rotors at 45/135/225/315 deg from body x) to ``path``."""
+    speed commands in rad/s, rotors at 45/135/225/315 deg from body x) to ``path``, through
+    a temporary file (a failed write leaves no truncated CSV).
+
+    Raises
+    ------
+    OutputError
+        When the file cannot be written (folder not writable, full disk, not a file).
+    """
     out = Path(path)
     data = np.column_stack([result.t, result.states[:, 0:13], result.rotor_commands])
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(out, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="",
+    if str(out.parent) not in ("", "."):
+        check_output_dir(out.parent, "trajectory CSV folder")
+    with atomic_path(out, "trajectory CSV") as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="",
                    fmt="%.9g")
-    except OSError as exc:
-        raise InputError(f"cannot write trajectory CSV {str(out)!r}: {exc.strerror}") from None
     return out
 
 
@@ -574,20 +597,18 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
         is not numeric.
     """
     p = Path(path)
-    try:
-        with p.open(encoding="utf-8") as fh:
-            header = fh.readline().strip()
-    except OSError:
-        raise InputError(f"trajectory CSV {str(p)!r} cannot be read") from None
+    text = read_text(p, "flight file")
+    header = text.partition("\n")[0].strip()
     if header != ",".join(CSV_COLUMNS):
         raise InputError(
             f"trajectory CSV {str(p)!r} has header {header[:80]!r}; "
             f"expected {','.join(CSV_COLUMNS)}"
         )
     try:
-        data = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:
-        raise InputError(f"trajectory CSV {str(p)!r} has a non-numeric value: {exc}") from None
+        raise InputError(f"trajectory CSV {str(p)!r} has a non-numeric value: "
+                         f"{str(exc)[:120]}") from None
     if data.shape[1] != len(CSV_COLUMNS):
         raise InputError(f"trajectory CSV {str(p)!r} has {data.shape[1]} columns; expected 18")
     return Trajectory(data[:, 0], data[:, 1:14], data[:, 14:18])

@@ -6,7 +6,6 @@ expected; nothing from numpy or json escapes for bad input.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -16,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..io.inputs import parse_json, read_text, shown
+from ..io.limits import MAX_COORD_M, check_memory
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..planners.base import PlanResult
@@ -61,30 +62,28 @@ def _route_from_obj(obj: Any, where: str) -> PlanResult:
                          "`utm plan --json` format")
     wps = obj.get("waypoints", [])
     if not isinstance(wps, list) or any(
-        not isinstance(p, list | tuple) or len(p) != 3 for p in wps
+        not isinstance(p, list | tuple) or len(p) != 3
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
+        for p in wps
     ):
-        raise InputError(f"{where}: 'waypoints' must be a list of [x, y, z] in metres")
+        raise InputError(f"{where}: 'waypoints' must be a list of [x, y, z] numbers in metres")
     try:
         res = PlanResult.from_json(obj)
-    except (InputError, ValueError, TypeError, IndexError) as exc:
-        raise InputError(f"{where}: {exc}") from None
+    except (InputError, ValueError, TypeError, IndexError, OverflowError) as exc:
+        raise InputError(f"{where}: {str(exc)[:200]}") from None
     if not np.all(np.isfinite(res.path)):
-        raise InputError(f"{where}: route {res.planner!r} has a NaN or infinite waypoint")
+        raise InputError(f"{where}: route {shown(res.planner)} has a NaN or infinite waypoint")
+    if len(res.path) and np.abs(res.path).max() > MAX_COORD_M:
+        raise InputError(f"{where}: route {shown(res.planner)} has a waypoint beyond "
+                         f"+-{MAX_COORD_M:g} m of the origin")
     return res
 
 
 def _routes_from_file(path: Path) -> list[PlanResult]:
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"routes file {path}: cannot read: {exc.strerror}") from None
+    text = read_text(path, "routes file")
     if path.suffix == ".jsonl":
         return _routes_from_jsonl(path, text)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"routes file {path}: not valid JSON ({exc.msg} at line {exc.lineno}); "
-                         "expected a `utm plan --json` object or a list of them") from None
+    doc = parse_json(text, f"routes file {path}")
     items = doc if isinstance(doc, list) else [doc]
     if not items:
         raise InputError(f"routes file {path}: empty list; expected at least one route")
@@ -102,10 +101,7 @@ def _routes_from_jsonl(path: Path, text: str) -> list[PlanResult]:
         if not line.strip():
             continue
         where = f"routes file {path} line {n}"
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{where}: not valid JSON ({exc.msg})") from None
+        obj = parse_json(line, where)
         res = _route_from_obj(obj, where)
         label = "/".join(str(obj[k]) for k in ("config", "scenario") if k in obj)
         if "run" in obj:
@@ -129,16 +125,36 @@ def load_routes(src: str | os.PathLike[str]) -> list[PlanResult]:
     """
     p = Path(src)
     if p.is_dir():
-        files = sorted(p.rglob("route.json")) or sorted(p.rglob("*.json"))
+        files = _route_files(p)
         if not files:
             raise InputError(f"routes directory {p}: no route.json or *.json files in it")
         out: list[PlanResult] = []
         for f in files:
             out.extend(_routes_from_file(f))
         return out
-    if not p.exists():
+    if not p.exists() and not p.is_symlink():
         raise InputError(f"routes file {p} does not exist")
     return _routes_from_file(p)
+
+
+#: Most route files read from one routes directory.
+MAX_ROUTE_FILES = 10_000
+
+
+def _route_files(root: Path) -> list[Path]:
+    """``route.json`` files under ``root`` (else any ``*.json``), symbolic links to folders
+    not followed (no loops), at most :data:`MAX_ROUTE_FILES`."""
+    named: list[Path] = []
+    other: list[Path] = []
+    for folder, dirs, names in os.walk(root):
+        dirs.sort()
+        for n in sorted(names):
+            if n.endswith(".json"):
+                (named if n == "route.json" else other).append(Path(folder) / n)
+        if len(named) + len(other) > MAX_ROUTE_FILES:
+            raise InputError(f"routes directory {root}: more than {MAX_ROUTE_FILES} JSON files "
+                             "in it; give the files you want")
+    return sorted(named) or sorted(other)
 
 
 def as_routes(routes: Any) -> list[PlanResult]:
@@ -181,18 +197,15 @@ def load_flight(path: str | os.PathLike[str]) -> Flight:
         values, fewer than 2 rows, or times that go backwards.
     """
     p = Path(path)
-    try:
-        with open(p) as fh:
-            header = fh.readline()
-            body = fh.read()
-    except OSError as exc:
-        raise InputError(f"flight file {p}: cannot read: {exc.strerror}") from None
+    header, _, body = read_text(p, "flight file").partition("\n")
     cols = [c.strip() for c in header.strip().split(",")]
     missing = [c for c in ("t", "x", "y", "z") if c not in cols]
     if missing:
         raise InputError(f"flight file {p}: header lacks column(s) {', '.join(missing)}; "
                          f"expected a CSV with columns {','.join(FLIGHT_COLUMNS)}")
     rows = [ln for ln in body.splitlines() if ln.strip()]
+    check_memory(8.0 * len(rows) * len(cols) * 3, f"flight file {p}: {len(rows)} rows of "
+                 f"{len(cols)} columns", hint="give a shorter trajectory")
     data = np.empty((len(rows), len(cols)))
     for i, ln in enumerate(rows):
         parts = ln.split(",")
@@ -219,6 +232,8 @@ def _check_flight(t: np.ndarray, pos: np.ndarray, quat: np.ndarray | None, where
         raise InputError(f"{where}: needs at least 2 samples of t, x, y, z; got {len(t)}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(pos))):
         raise InputError(f"{where}: t, x, y or z has a NaN or infinite value")
+    if np.abs(pos).max() > MAX_COORD_M:
+        raise InputError(f"{where}: a position lies beyond +-{MAX_COORD_M:g} m of the origin")
     if np.any(np.diff(t) < 0):
         k = int(np.argmax(np.diff(t) < 0))
         raise InputError(f"{where}: time goes backwards at sample {k + 1} "

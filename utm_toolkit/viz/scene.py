@@ -222,6 +222,10 @@ def quadrotor_mesh(arm_m: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(mesh.vertices), np.asarray(mesh.faces)
 
 
+#: Most corners of a route drawn as a tube (the route's line always has them all).
+MAX_TUBE_POINTS = 2000
+
+
 def _tube(points: np.ndarray, radius: float, sections: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """Cylinders along a polyline (one per segment), merged, as a thick visible line."""
     import trimesh
@@ -244,6 +248,18 @@ def simplify_polyline(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     p = np.asarray(points, dtype=float)
     if len(p) < 3:
         return p
+    if len(p) > 1000:
+        # Vectorised first pass for long routes: drop the points lying on the segment
+        # between their own neighbours (the interiors of straight runs), then the exact
+        # pass below on what is left.
+        a, b, c = p[:-2], p[1:-1], p[2:]
+        ab, ac = b - a, c - a
+        L = np.linalg.norm(ac, axis=1)
+        along = np.einsum("ij,ij->i", ab, ac)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            off = np.linalg.norm(np.cross(ab, ac), axis=1) / L
+        inner = (L >= 1e-12) & (off <= tol) & (along >= 0) & (along <= L * L)
+        p = p[np.concatenate([[True], ~inner, [True]])]
     keep = [0]
     for i in range(1, len(p) - 1):
         a, b, c = p[keep[-1]], p[i], p[i + 1]
@@ -622,6 +638,13 @@ def _add_routes(b: _Builder, results: Sequence[PlanResult], size: float,
         c = ROUTE_COLORS[k % len(ROUTE_COLORS)]
         k += 1
         pts = simplify_polyline(r.path)
+        if len(pts) > MAX_TUBE_POINTS:
+            # The tube is one mesh per segment: beyond a few thousand it would take minutes.
+            # The exact polyline is drawn as a line below; the tube follows a subsample.
+            idx = np.unique(np.linspace(0, len(pts) - 1, MAX_TUBE_POINTS).round().astype(int))
+            notes.append(f"route {r.planner!r}: {len(pts)} corners; its tube is drawn through "
+                         f"{len(idx)} of them (the line through all)")
+            pts = pts[idx]
         v, f = _tube(pts, radius=0.003 * size)
         b.mesh(f"/routes/{name}/tube", v, f, c, material="basic")
         b.line(f"/routes/{name}/line", r.path, c)
