@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .io.inputs import shown
+from .io.outputs import atomic_path, check_output_dir
 
 PAPER_GOALS: tuple[tuple[int, int], ...] = (
     (0, 10), (0, 30), (10, 30), (20, 10), (20, 20), (20, 30),
@@ -104,12 +106,14 @@ def parse_goals(spec: str) -> tuple[tuple[int, int], ...]:
         try:
             a, b = (int(v) for v in part.split(","))
         except ValueError:
-            raise InputError(f"goal {part!r}: expected ROW,COLUMN integers, e.g. 20,30") from None
+            raise InputError(f"goal {shown(part)}: expected ROW,COLUMN integers, e.g. 20,30"
+                             ) from None
         if not (0 <= a < 40 and 0 <= b < 40):
-            raise InputError(f"goal {part!r}: row and column must be in 0..39 (the 40x40 grid)")
+            raise InputError(f"goal {shown(part)}: row and column must be in 0..39 (the 40x40 "
+                             "grid)")
         goals.append((a, b))
     if not goals:
-        raise InputError(f"goals {spec!r}: expected at least one ROW,COLUMN pair")
+        raise InputError(f"goals {shown(spec)}: expected at least one ROW,COLUMN pair")
     return tuple(goals)
 
 
@@ -302,8 +306,7 @@ def write_figures(rows: Sequence[PaperRow], out_dir: str | Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
+    d = check_output_dir(out_dir, "figures folder")
     figs = [
         ("fig_2d_heuristics.png", "2D: euclidean vs manhattan",
          [("2d", "euclidean"), ("2d", "manhattan"), ("2d", "octile")]),
@@ -334,7 +337,10 @@ def write_figures(rows: Sequence[PaperRow], out_dir: str | Path) -> list[Path]:
         ax.grid(True, alpha=0.3)
         fig.tight_layout()
         p = d / fname
-        fig.savefig(p)
-        plt.close(fig)
+        try:
+            with atomic_path(p, "figure") as tmp:
+                fig.savefig(tmp)
+        finally:
+            plt.close(fig)
         paths.append(p)
     return paths

@@ -4,10 +4,18 @@
 from __future__ import annotations
 
 import argparse
-import math
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..io.inputs import check_number, shown
+from ..io.limits import (
+    MAX_COORD_M,
+    MAX_MARGIN_M,
+    MAX_RESOLUTION_M,
+    MAX_SEED,
+    MAX_TIME_BUDGET_S,
+    MIN_RESOLUTION_M,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.loaders import Source
@@ -53,17 +61,47 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levels", metavar="A:B:STEP|A,B,..", help=".npy grids: level altitudes (m)")
 
 
-def parse_numbers(text: str, flag: str, expected: str, count: int | None = None
-                  ) -> tuple[float, ...]:
+def parse_numbers(text: str, flag: str, expected: str, count: int | None = None,
+                  limit: float = MAX_COORD_M) -> tuple[float, ...]:
     """``"1,2.5"`` -> ``(1.0, 2.5)``; an InputError naming ``flag`` and ``expected`` (e.g.
-    ``"X,Y in metres"``) when a value is not a number or there are not ``count`` of them."""
-    try:
-        vals = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise InputError(f"{flag} {text!r}: expected {expected}") from None
-    if count is not None and len(vals) != count:
-        raise InputError(f"{flag} {text!r}: expected {count} numbers")
-    return vals
+    ``"X,Y in metres"``) when a value is not a finite number within ``+-limit`` or there are
+    not ``count`` of them."""
+    parts = text.split(",")
+    if count is not None and len(parts) != count:
+        raise InputError(f"{flag} {shown(text)}: expected {count} numbers ({expected})")
+    return tuple(check_number(v, flag, -limit, limit,
+                              error=lambda m: InputError(f"{flag} {shown(text)}: expected "
+                                                         f"{expected}, each within "
+                                                         f"+-{limit:g}"))
+                 for v in parts)
+
+
+def check_arg(args: argparse.Namespace, dest: str, lo: float | None = None,
+              hi: float | None = None, *, integer: bool = False, lo_open: bool = False,
+              unit: str = "") -> Any:
+    """Check the option ``dest`` (when given) against its documented limits; returns it.
+
+    Raises
+    ------
+    InputError
+        ``"--flag VALUE: expected a number of m >= 0 and <= 10000"``.
+    """
+    value = getattr(args, dest, None)
+    if value is None:
+        return None
+    flag = "--" + dest.replace("_", "-")
+    return check_number(value, flag, lo, hi, integer=integer, lo_open=lo_open, unit=unit)
+
+
+def check_plan_args(args: argparse.Namespace) -> None:
+    """The numbers `utm plan` and `utm simulate` take, against the limits of
+    :mod:`utm_toolkit.io.limits`, before anything is loaded."""
+    check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m")
+    check_arg(args, "time_budget", 0.0, MAX_TIME_BUDGET_S, lo_open=True, unit="s")
+    check_arg(args, "seed", 0, MAX_SEED, integer=True)
+    check_arg(args, "resolution", MIN_RESOLUTION_M, MAX_RESOLUTION_M, unit="m")
+    # --reduce and --paper-inflation are planner options: the planner's option specs check
+    # them, and the grid estimates (reduce) or clamps (inflation) what they cost.
 
 
 def load_source(args: argparse.Namespace) -> Source:
@@ -105,19 +143,18 @@ def planner_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     """Plan (and certify) from parsed `utm plan` arguments: ``(PlanResult, Problem)``."""
-    from ..planners.base import Airspace, Problem
+    from ..planners.base import Airspace, Problem, parse_point
     from ..planners.registry import make_planner
     from ..planners.run import plan
 
+    check_plan_args(args)
+    start = parse_point(args.start, "--start")
+    goal = parse_point(args.goal, "--goal")
     planner = make_planner(args.planner, **planner_options(args))
     airspace = Airspace.parse(args.airspace)  # before the (slow) world load
     source = load_source(args)
     margin = 0.0 if args.margin is None else args.margin
-    if args.margin is not None and not (math.isfinite(args.margin) and args.margin >= 0):
-        raise InputError(f"--margin {args.margin}: expected a finite number of metres >= 0")
-    if args.time_budget is not None and not args.time_budget > 0:
-        raise InputError(f"--time-budget {args.time_budget}: expected a number of seconds > 0")
-    problem = Problem(args.start, args.goal, grid=source.grid, world=source.world,
+    problem = Problem(start, goal, grid=source.grid, world=source.world,
                       margin_m=margin, regulation=args.regulation,
                       time_budget_s=args.time_budget, seed=args.seed, airspace=airspace)
     return plan(problem, planner), problem

@@ -7,8 +7,9 @@ import argparse
 import math
 from typing import Any
 
-from ..errors import InputError
-from ._common import WORLD_HELP, add_airspace_argument, load_source, split_option
+from ..errors import InputError, Terminated
+from ..io.limits import MAX_MARGIN_M, MAX_PAIRS, MAX_RUNS, MAX_SEED, MAX_TIME_BUDGET_S
+from ._common import WORLD_HELP, add_airspace_argument, check_arg, load_source, split_option
 
 
 def parse_planner_list(text: str) -> list[tuple[str, dict[str, Any]]]:
@@ -44,24 +45,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         random_pairs,
         scenarios_from_pairs,
     )
+    from ..compare.folder import RunFolder
 
     if args.margin is not None and args.regulation is not None:
         raise InputError("give --margin or --regulation, not both")
-    margin = 0.0 if args.margin is None else float(args.margin)
-    if not (math.isfinite(margin) and margin >= 0):
-        raise InputError(f"--margin {args.margin}: expected a finite number of metres >= 0")
-    if not (args.time_budget > 0 and math.isfinite(args.time_budget)):
-        raise InputError(f"--time-budget {args.time_budget}: expected a number of seconds > 0")
-    if args.runs < 1:
-        raise InputError(f"--runs {args.runs}: expected an integer >= 1")
-    if args.pairs_file is None and args.pairs < 1:
-        raise InputError(f"--pairs {args.pairs}: expected an integer >= 1")
+    if args.resume and args.overwrite:
+        raise InputError("give --resume or --overwrite, not both")
+    margin = check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m") or 0.0
+    check_arg(args, "time_budget", 0.0, MAX_TIME_BUDGET_S, lo_open=True, unit="s")
+    runs = check_arg(args, "runs", 1, MAX_RUNS, integer=True)
+    if args.pairs_file is None:
+        check_arg(args, "pairs", 1, MAX_PAIRS, integer=True)
+    check_arg(args, "seed", 0, MAX_SEED - runs + 1, integer=True)
     # Planners and airspace first: a typo should not wait for a world to load.
     specs = parse_planner_list(args.planners)
-    normalize_planners(specs)
+    configs = normalize_planners(specs)
     from ..planners.base import Airspace
 
     airspace = Airspace.parse(args.airspace)
+    n_pairs = args.pairs if args.pairs_file is None else 1
+    if n_pairs * len(configs) * runs > MAX_RUNS:
+        raise InputError(f"--pairs {n_pairs} x {len(configs)} planners x --runs {runs} is more "
+                         f"than the {MAX_RUNS} runs a comparison may have")
+    # The output folder before any work: a bad --out is found now, not after the planning.
+    folder = RunFolder(args.out, "resume" if args.resume else
+                       "overwrite" if args.overwrite else "new")
     source = load_source(args)
     grid, world = source.grid, source.world
     space = grid if grid is not None else world
@@ -70,17 +78,33 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         check_pairs(space, pairs, margin, args.regulation, what=f"{args.pairs_file} pair")
     else:
         pairs = random_pairs(space, args.pairs, args.seed, margin, regulation=args.regulation)
+    total = len(pairs) * len(configs) * runs
+    if total > MAX_RUNS:
+        raise InputError(f"{len(pairs)} pairs x {len(configs)} planners x --runs {runs} = "
+                         f"{total} runs, more than the {MAX_RUNS} a comparison may have")
     scenarios = scenarios_from_pairs(pairs, grid=grid, world=world, margin_m=margin,
                                      regulation=args.regulation,
                                      time_budget_s=args.time_budget, airspace=airspace)
-    result = compare(scenarios, specs, runs=args.runs, seed=args.seed,
-                     progress=not args.no_progress)
-    written = result.save(args.out, figures=not args.no_figures)
+    spec = {"world": source.name, "pairs": [list(map(list, p)) for p in pairs],
+            "planners": [[c.name, dict(c.options)] for c in configs], "runs": runs,
+            "seed": args.seed, "margin_m": margin, "regulation": args.regulation,
+            "time_budget_s": args.time_budget, "airspace": str(airspace)}
+    with folder:
+        done = folder.start(spec, total)
+        try:
+            result = compare(scenarios, specs, runs=runs, seed=args.seed,
+                             progress=not args.no_progress, done=done, on_run=folder.record)
+        except (KeyboardInterrupt, Terminated) as exc:
+            exc.add_note(f"{folder.n_done} of {total} runs kept in "
+                         f"{folder.path / 'routes.jsonl'}; the folder is marked incomplete "
+                         "(--resume continues it)")
+            raise
+        written = folder.finish(result, figures=not args.no_figures)
     print(f"airspace {airspace}")
     print(format_summary(result.summary()))
     print(f"wrote {args.out}/: results.csv results.parquet routes.jsonl summary.csv wilcoxon.csv"
           + (" figures/" if not args.no_figures else "") + " ompl/"
-          + (" benchmark.db" if "ompl_db" in written else ""))
+          + (" benchmark.db" if "ompl_db" in written else "") + " manifest.json")
     if "ompl_db_error" in written:
         print(f"utm compare: warning: {written['ompl_db_error']}", file=sys.stderr)
     return 0
@@ -129,7 +153,15 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="regulation profile giving per-building margins")
     p.add_argument("--time-budget", type=float, default=10.0, metavar="S",
                    help="planning time budget per run (s, default 10)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory: empty or new (see --resume, --overwrite); each "
+                        "finished run is appended to DIR/routes.jsonl as it ends and "
+                        "DIR/manifest.json says whether the comparison completed")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the unfinished comparison in --out (same world, pairs, "
+                        "planners, runs, seed...), skipping the runs it holds")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the comparison in --out")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_compare)

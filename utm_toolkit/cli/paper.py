@@ -7,6 +7,9 @@ import json
 import math
 import sys
 
+from ..io.outputs import check_output_dir
+from ._common import check_arg
+
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Register `utm reproduce-paper`."""
@@ -22,6 +25,9 @@ def add(sub: argparse._SubParsersAction) -> None:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..paper import PAPER_GOALS, format_tables, parse_goals, reproduce_paper, write_figures
 
+    if args.figures is not None:
+        check_output_dir(args.figures, "--figures")  # before the protocol runs
+    check_arg(args, "repeats", 1, 1000, integer=True)
     goals = parse_goals(args.goals) if args.goals else PAPER_GOALS
     rows = reproduce_paper(args.maps, goals, repeats=args.repeats)
     if args.json:

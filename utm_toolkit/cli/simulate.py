@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ._common import add_plan_arguments, run_plan_from_args
+from ._common import add_plan_arguments, check_arg, run_plan_from_args
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -68,10 +68,12 @@ def format_flight(f: object) -> str:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..dynamics.quad import load_vehicle
-    from ..errors import InputError
+    from ..io.outputs import atomic_write, check_output_dir
     from ..sim.flight import check_flight_options, fly, write_trajectory_csv
 
-    # validate the flight options before spending time on planning
+    # validate the output folder and the flight options before spending time on planning
+    out = check_output_dir(args.out, "--out") if args.out is not None else None
+    check_arg(args, "gust", 0.0, 1e3, unit="m/s")
     vehicle = load_vehicle(args.vehicle)
     check_flight_options(vehicle, args.wind, args.gust, args.cruise_speed, args.dt,
                          args.integrator)
@@ -87,15 +89,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         cruise_speed_m_s=args.cruise_speed, dt_s=args.dt, integrator=args.integrator,
         seed=args.seed,
     )
-    if args.out:
-        out = Path(args.out)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "route.json").write_text(json.dumps(result.to_json(), allow_nan=False))
-            (out / "flight.json").write_text(json.dumps(flight.to_json(), allow_nan=False))
-        except OSError as exc:
-            raise InputError(f"--out {args.out!r}: cannot write: {exc.strerror}") from None
+    if out is not None:
+        # each file through a temporary name: a full disk leaves no truncated file
+        atomic_write(out / "route.json", json.dumps(result.to_json(), allow_nan=False),
+                     "--out route.json")
         write_trajectory_csv(flight, out / "trajectory.csv")
+        atomic_write(out / "flight.json", json.dumps(flight.to_json(), allow_nan=False),
+                     "--out flight.json")
     if args.json:
         print(json.dumps(flight.to_json(), allow_nan=False))
     else:

@@ -6,6 +6,9 @@ import argparse
 from typing import Any
 
 from ..errors import InputError
+from ..io.limits import MAX_MARGIN_M
+from ..io.outputs import check_output_file
+from ._common import check_arg
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -51,6 +54,13 @@ def _view(args: argparse.Namespace) -> int:
 
     if args.world is None and args.grid is None and not args.routes and args.flight is None:
         raise InputError("utm view needs --world, --grid, --routes or --flight")
+    # Outputs and numbers before the scene is built.
+    for flag in ("html", "png"):
+        if getattr(args, flag) is not None:
+            check_output_file(getattr(args, flag), f"--{flag}")
+    check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m")
+    check_arg(args, "max_faces", 12, 100_000_000, integer=True)
+    check_arg(args, "port", 0, 65535, integer=True)
     world = load_world(args.world) if args.world is not None else None
     grid = None
     if args.grid is not None:
@@ -65,8 +75,6 @@ def _view(args: argparse.Namespace) -> int:
     kw: dict[str, Any] = {"regulation": args.regulation, "color_by": args.color_by,
                           "show_levels": not args.no_levels}
     if args.max_faces is not None:
-        if args.max_faces < 12:
-            raise InputError(f"--max-faces {args.max_faces}: expected at least 12")
         kw["max_faces"] = args.max_faces
     viz.show(world=world, grid=grid, routes=routes, flight=flight, margin_m=args.margin,
              html=args.html, png=args.png, serve=args.serve, port=args.port, block=True, **kw)

@@ -6,8 +6,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 
-from ._common import parse_numbers
+from ..io.limits import MAX_MARGIN_M, MAX_RESOLUTION_M, MIN_RESOLUTION_M
+from ._common import check_arg, parse_numbers
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -31,6 +33,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     ras.add_argument("--margin", type=float, default=0.0, help="inflate every building, m")
     ras.add_argument("--regulation", default=None, help="per-building margins from a profile")
     ras.add_argument("--out", required=True, help="output directory")
+    ras.add_argument("--overwrite", action="store_true",
+                     help="remove other maps already in --out (they would mix with these)")
     ras.set_defaults(func=_world_raster)
     reg = sub.add_parser("regulations", help="list regulation profiles or show one")
     reg.add_argument("profile", nargs="?", help="a profile name or a user regulations file")
@@ -60,31 +64,59 @@ def _world_info(args: argparse.Namespace) -> int:
 
 
 def _world_raster(args: argparse.Namespace) -> int:
-    from ..errors import InputError
+    from ..errors import InputError, OutputError
     from ..geometry.loaders import load_world
     from ..geometry.loaders.occupancy import save_map_stack
     from ..geometry.raster import parse_levels, rasterize
+    from ..io.outputs import check_output_dir
 
-    world = load_world(args.src)
-    levels = parse_levels(args.levels) if args.levels else (world.levels or None)
-    if not levels:
-        raise InputError(f"{args.src}: the world has no flight levels; give --levels")
+    # Every number and the output folder before the (possibly slow) world load.
+    out = check_output_dir(args.out, "--out")
+    res = check_arg(args, "resolution", MIN_RESOLUTION_M, MAX_RESOLUTION_M, unit="m")
+    check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m")
+    levels = parse_levels(args.levels, "--levels") if args.levels else None
     bounds = None
     if args.bounds:
-        bounds = list(parse_numbers(args.bounds, "--bounds", "XMIN,YMIN,XMAX,YMAX", 4))
-    if not math.isfinite(args.margin) or args.margin < 0:
-        raise InputError(f"--margin {args.margin!r} must be >= 0 m")
+        bounds = list(parse_numbers(args.bounds, "--bounds", "XMIN,YMIN,XMAX,YMAX in m", 4))
+        if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+            raise InputError(f"--bounds {args.bounds}: expected XMIN < XMAX and YMIN < YMAX")
+        if levels is not None:
+            _check_raster_size(levels, bounds, res)
+    world = load_world(args.src)
+    levels = levels or (world.levels or None)
+    if not levels:
+        raise InputError(f"{args.src}: the world has no flight levels; give --levels")
+    # A folder holding maps of other levels would load as one stack with these: refuse it.
+    names = {f"map{h:g}.{ext}".replace("-", "m") for h in levels for ext in ("yaml", "pgm")}
+    stale = sorted(e.name for e in os.scandir(out) if e.name not in names
+                   and e.name.endswith((".yaml", ".yml", ".pgm")))
+    if stale and not args.overwrite:
+        raise OutputError(f"--out {args.out}: holds other maps ({', '.join(stale[:3])}) that "
+                          "would load as one stack with these; pass --overwrite to remove "
+                          "them or choose another folder")
+    for name in stale:
+        os.unlink(out / name)
     margins = None
     if args.margin > 0 or args.regulation:
         from ..geometry.clearance import ClearanceModel
 
         margins = ClearanceModel.for_world(world, args.margin, args.regulation).margins
-    grid = rasterize(world, levels, args.resolution, bounds, rule=args.rule, margins=margins,
+    grid = rasterize(world, levels, res, bounds, rule=args.rule, margins=margins,
                      vertical=args.vertical)
-    paths = save_map_stack(grid, args.out)
+    paths = save_map_stack(grid, out)
     for L, p in enumerate(paths):
         print(f"{p}  level {grid.levels[L]:g} m  {int(grid.data[L].sum())} occupied cells")
     return 0
+
+
+def _check_raster_size(levels: tuple[float, ...], bounds: list[float], res: float) -> None:
+    """The raster's memory estimate when it is known before the world is loaded."""
+    from ..io.limits import check_memory
+
+    nx = math.ceil((bounds[2] - bounds[0]) / res)
+    ny = math.ceil((bounds[3] - bounds[1]) / res)
+    check_memory(float(len(levels)) * nx * ny, f"rasterising {len(levels)} levels of {ny} x "
+                 f"{nx} cells")
 
 
 def _regulations(args: argparse.Namespace) -> int:

@@ -1,13 +1,22 @@
 """A comparison's files: the tidy table as CSV and Parquet, the summary and Wilcoxon tables,
-the figures, OMPL benchmark logs and the database Planner Arena reads."""
+the figures, OMPL benchmark logs and the database Planner Arena reads.
+
+Every file is written to a temporary name in its folder and renamed when complete
+(:mod:`utm_toolkit.io.outputs`), so a full disk or a signal never leaves a truncated table
+beside complete-looking ones; :func:`save` ends by marking the folder complete in its
+``manifest.json`` (see :mod:`.folder`).
+"""
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..errors import InputError, UTMError
+from ..errors import UTMError
+from ..io.outputs import atomic_path, atomic_write, check_output_dir
 
 if TYPE_CHECKING:  # pragma: no cover
     from .results import ComparisonResult
@@ -16,14 +25,16 @@ if TYPE_CHECKING:  # pragma: no cover
 def to_csv(result: ComparisonResult, path: str | os.PathLike[str]) -> Path:
     """Write the tidy table as CSV; returns the path."""
     p = Path(path)
-    result.to_pandas().to_csv(p, index=False)
+    with atomic_path(p, "results CSV") as tmp:
+        result.to_pandas().to_csv(tmp, index=False)
     return p
 
 
 def to_parquet(result: ComparisonResult, path: str | os.PathLike[str]) -> Path:
     """Write the tidy table as Parquet (pyarrow); returns the path."""
     p = Path(path)
-    result.to_pandas().to_parquet(p, index=False)
+    with atomic_path(p, "results Parquet") as tmp:
+        result.to_pandas().to_parquet(tmp, index=False)
     return p
 
 
@@ -54,46 +65,77 @@ def ompl_database(result: ComparisonResult, db_path: str | os.PathLike[str],
 
 
 def write_routes(result: ComparisonResult, path: str | os.PathLike[str]) -> Path:
-    """``routes.jsonl``: one JSON object per run (scenario, planner, config, run, airspace and
-    the ``utm plan --json`` fields), which ``utm view --routes`` reads."""
-    import json
-
+    """``routes.jsonl``: one JSON object per run (scenario, planner, config, run, seed,
+    options, airspace and the ``utm plan --json`` fields), which ``utm view --routes``
+    reads."""
     p = Path(path)
-    p.write_text("".join(json.dumps(r, allow_nan=False) + "\n" for r in result.routes))
+    atomic_write(p, "".join(json.dumps(r, allow_nan=False) + "\n" for r in result.routes),
+                 "routes.jsonl")
     return p
+
+
+def _clear_stale(out: Path, keep_figures: bool, keep_ompl: bool, logs: list[Path]) -> None:
+    """Remove what an earlier comparison left and this one does not rewrite (figures when
+    none are drawn, logs of other scenarios, a database that could not be rebuilt), so a
+    folder never mixes two runs."""
+    from .folder import DATABASE
+
+    if not keep_figures and (out / "figures").is_dir():
+        shutil.rmtree(out / "figures", ignore_errors=True)
+    if (out / "ompl").is_dir():
+        fresh = {p.name for p in logs} if keep_ompl else set()
+        for e in os.scandir(out / "ompl"):
+            if e.name.endswith(".log") and e.name not in fresh:
+                os.unlink(e.path)
+    if not keep_ompl and (out / DATABASE).exists():
+        os.unlink(out / DATABASE)
+    if not keep_ompl and (out / "ompl").is_dir() and not any(os.scandir(out / "ompl")):
+        os.rmdir(out / "ompl")
 
 
 def save(result: ComparisonResult, out_dir: str | os.PathLike[str], *, figures: bool = True,
          ompl: bool = True) -> dict[str, Any]:
     """Write results.csv, results.parquet, routes.jsonl, summary.csv, wilcoxon.csv, figures,
-    the OMPL logs and benchmark.db into ``out_dir``; returns what was written by kind (with
-    ``ompl_db_error`` instead of ``ompl_db`` when the database could not be built)."""
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot create directory ({exc.strerror})") from None
+    the OMPL logs and benchmark.db into ``out_dir``, then mark the folder complete in its
+    ``manifest.json``; returns what was written by kind (with ``ompl_db_error`` instead of
+    ``ompl_db`` when the database could not be built).
+
+    Raises
+    ------
+    OutputError
+        The folder or a file cannot be written (read-only, full disk, not a folder); the
+        manifest then still says incomplete.
+    """
+    from .folder import DATABASE, mark_complete
+
+    out = check_output_dir(out_dir, "comparison folder")
     written: dict[str, Any] = {
         "results_csv": to_csv(result, out / "results.csv"),
         "results_parquet": to_parquet(result, out / "results.parquet"),
         "routes_jsonl": write_routes(result, out / "routes.jsonl"),
     }
     p = out / "summary.csv"
-    result.summary().to_csv(p, index=False)
+    with atomic_path(p, "summary CSV") as tmp:
+        result.summary().to_csv(tmp, index=False)
     written["summary_csv"] = p
     p = out / "wilcoxon.csv"
-    result.wilcoxon().to_csv(p, index=False)
+    with atomic_path(p, "Wilcoxon CSV") as tmp:
+        result.wilcoxon().to_csv(tmp, index=False)
     written["wilcoxon_csv"] = p
     if figures:
         written["figures"] = write_figures(result, out / "figures")
+    logs: list[Path] = []
     if ompl:
         from .ompl_log import build_database
 
         logs = write_ompl_logs(result, out / "ompl")
         written["ompl_logs"] = logs
         try:
-            written["ompl_db"] = build_database(logs, out / "benchmark.db")
+            written["ompl_db"] = build_database(logs, out / DATABASE)
         except UTMError as exc:  # OMPL absent: the logs and everything else still stand
             written["ompl_db_error"] = str(exc)
+    _clear_stale(out, figures, ompl, logs)
+    if "ompl_db_error" in written and (out / DATABASE).exists():
+        os.unlink(out / DATABASE)  # an older database would not match these results
+    mark_complete(out, result, written)
     return written
-

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
+import os
 import platform
 import shutil
 import subprocess
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import UTMError
+from ..io.outputs import atomic_path, atomic_write, check_output_dir
 
 if TYPE_CHECKING:  # pragma: no cover
     from .results import ComparisonResult
@@ -47,8 +49,9 @@ def _token(s: str) -> str:
 
 
 def write_logs(result: ComparisonResult, out_dir: Path) -> list[Path]:
-    """Write ``<scenario>.log`` files in OMPL's benchmark log format; returns their paths."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Write ``<scenario>.log`` files in OMPL's benchmark log format (each through a
+    temporary name); returns their paths."""
+    check_output_dir(out_dir, "OMPL log folder")
     from .. import __version__
 
     by_key: dict[tuple[str, str], list[Any]] = {}
@@ -96,7 +99,7 @@ def write_logs(result: ComparisonResult, out_dir: Path) -> list[Path]:
                 lines.append("".join(f"{_fmt(v)}; " for v in vals))
             lines.append(".")
         p = out_dir / f"{_token(sc)}.log"
-        p.write_text("\n".join(lines) + "\n")
+        atomic_write(p, "\n".join(lines) + "\n", "OMPL log")
         paths.append(p)
     return paths
 
@@ -133,11 +136,14 @@ def build_database(logs: Sequence[Path], db_path: Path) -> Path:
     if cmd is None:
         raise UTMError("ompl_benchmark_statistics not found; install OMPL's Python package "
                        "(pip install 'utm-toolkit[ompl]') to build the benchmark database")
-    if db_path.exists():
-        db_path.unlink()
-    proc = subprocess.run([*cmd, "-d", str(db_path), *map(str, logs)], capture_output=True,
-                          text=True)
-    if proc.returncode != 0 or not db_path.exists():
-        tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-        raise UTMError(f"ompl_benchmark_statistics failed on {len(logs)} logs: {tail}")
+    # Absolute paths: a name starting with '-' must not read as an option of the tool. The
+    # database is built under a temporary name and renamed, like every other file.
+    with atomic_path(db_path, "benchmark database") as tmp:
+        proc = subprocess.run([*cmd, "-d", os.path.abspath(tmp),
+                               *(os.path.abspath(p) for p in logs)],
+                              capture_output=True, text=True, stdin=subprocess.DEVNULL)
+        if proc.returncode != 0 or not tmp.exists():
+            tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+            raise UTMError(f"ompl_benchmark_statistics failed on {len(logs)} logs: "
+                           f"{tail[:200]}")
     return db_path

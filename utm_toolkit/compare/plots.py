@@ -6,6 +6,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..io.outputs import atomic_path, check_output_dir
+
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
@@ -18,7 +20,7 @@ def save_figures(df: pd.DataFrame, order: Sequence[str], out_dir: Path) -> list[
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+    check_output_dir(out_dir, "figures folder")
     solved = df[df["status"] == "solved"]
     paths: list[Path] = []
 
@@ -39,8 +41,11 @@ def save_figures(df: pd.DataFrame, order: Sequence[str], out_dir: Path) -> list[
         ax.legend(fontsize=7)
     p = out_dir / "time_vs_length.png"
     fig.tight_layout()
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_path(p, "figure") as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
     paths.append(p)
 
     for col, ylabel, name, data in (
@@ -58,7 +63,10 @@ def save_figures(df: pd.DataFrame, order: Sequence[str], out_dir: Path) -> list[
         ax.grid(True, axis="y", alpha=0.3)
         fig.tight_layout()
         p = out_dir / name
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
+        try:
+            with atomic_path(p, "figure") as tmp:
+                fig.savefig(tmp, dpi=110)
+        finally:
+            plt.close(fig)
         paths.append(p)
     return paths

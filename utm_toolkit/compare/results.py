@@ -3,6 +3,8 @@ and paired tests. Writing them to files is :mod:`.export`'s job."""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,6 +39,36 @@ class RunRecord:
     message: str
     airspace: str = "levels"  # the scenario's airspace, as spelt on the command line
 
+    @property
+    def key(self) -> tuple[str, str, int]:
+        """``(scenario, config, run)``: what identifies a run within a comparison (a resumed
+        comparison skips the keys it already has)."""
+        return (self.scenario, self.config, self.run)
+
+    @staticmethod
+    def from_line(obj: dict[str, Any]) -> RunRecord:
+        """The record of one ``routes.jsonl`` line (which carries every field of the row:
+        the route's ``utm plan --json`` fields plus ``scenario``, ``config``, ``run``,
+        ``seed``, ``options``, ``airspace``).
+
+        Raises
+        ------
+        KeyError, TypeError, ValueError
+            For a line that is not one of ours.
+        """
+        def num(v: Any) -> float:
+            return math.nan if v is None else float(v)
+
+        exp = obj.get("expansions")
+        clr = obj.get("min_clearance_m")
+        return RunRecord(
+            str(obj["scenario"]), str(obj["planner"]), str(obj["config"]),
+            json.dumps(dict(obj["options"]), sort_keys=True, default=str), int(obj["run"]),
+            int(obj["seed"]), str(obj["status"]),
+            num(obj.get("length_m")), float(obj["time_ms"]),
+            None if exp is None else int(exp), None if clr is None else float(clr),
+            str(obj.get("message", "")), str(obj.get("airspace", "levels")))
+
 
 @dataclass(frozen=True)
 class ComparisonResult:
@@ -53,8 +85,9 @@ class ComparisonResult:
     seed: int
     total_time_s: float = 0.0
     time_limit_s: float = 10.0
-    #: One object per run, in row order: scenario, planner, config, run, airspace and the
-    #: ``utm plan --json`` fields of its route (what ``routes.jsonl`` holds).
+    #: One object per run, in row order: scenario, planner, config, run, seed, options,
+    #: airspace and the ``utm plan --json`` fields of its route (what ``routes.jsonl``
+    #: holds; :meth:`RunRecord.from_line` reads a row back from one).
     routes: tuple[dict[str, Any], ...] = ()
 
     @property

@@ -7,11 +7,12 @@ import json
 import math
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from ..errors import InputError
+from ..errors import InputError, interruption
+from ..io.limits import MAX_RUNS
 from ..planners.base import FAILED, SOLVED, Airspace
 from .results import ComparisonResult, RunRecord
 from .scenario import Scenario
@@ -89,9 +90,15 @@ def _num(v: Any) -> float | None:
     return f if math.isfinite(f) else None
 
 
+#: A finished run as ``routes.jsonl`` holds it, by its key ``(scenario, config, run)``.
+RunLines = Mapping[tuple[str, str, int], Mapping[str, Any]]
+
+
 def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs: int = 1,
             seed: int = 0, progress: bool = False, warmup: bool = True,
-            on_error: Literal["record", "raise"] = "record") -> ComparisonResult:
+            on_error: Literal["record", "raise"] = "record", *,
+            done: RunLines | None = None,
+            on_run: Callable[[dict[str, Any]], None] | None = None) -> ComparisonResult:
     """Run every planner configuration ``runs`` times on every scenario.
 
     Run ``r`` of every planner on every scenario uses seed ``seed + r``, so the runs are
@@ -117,6 +124,12 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
         dropped), so JIT compilation and grid preparation do not land in the first run.
     on_error
         ``"record"`` (default) or ``"raise"``: what a planner's exception does.
+    done
+        Runs already finished (a resumed comparison): their lines, by ``(scenario, config,
+        run)``; those runs are not planned again and their rows are read from the lines.
+    on_run
+        Called with each newly finished run's line (the ``routes.jsonl`` object) as soon as
+        it is finished, e.g. to append it to a run log.
 
     Raises
     ------
@@ -127,8 +140,10 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
 
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InputError(f"runs {runs!r} must be an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise InputError(f"seed {seed!r} must be an integer")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"seed {seed!r} must be an integer >= 0")
+    if runs > MAX_RUNS:
+        raise InputError(f"runs {runs} is more than the {MAX_RUNS} runs a comparison may have")
     if on_error not in ("record", "raise"):
         raise InputError(f"on_error {on_error!r}: expected 'record' or 'raise'")
     scenarios = list(scenarios)
@@ -139,6 +154,11 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
     if dup:
         raise InputError(f"scenario names must be unique; repeated: {', '.join(sorted(dup))}")
     configs = normalize_planners(planners)
+    total = len(scenarios) * len(configs) * runs
+    if total > MAX_RUNS:
+        raise InputError(f"{len(scenarios)} scenarios x {len(configs)} planners x {runs} runs "
+                         f"= {total} runs, more than the {MAX_RUNS} a comparison may have")
+    done = done or {}
     # One instance per configuration, reused over scenarios (preparation is cached on the
     # worlds and grids anyway).
     instances = {c.label: c.make() for c in configs}
@@ -152,11 +172,12 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
                                  "they all support")
 
     if warmup:
-        for inst in instances.values():
+        for c in configs:
+            if all((sc.name, c.label, r) in done for sc in scenarios for r in range(runs)):
+                continue  # nothing left to time
             # A failure here shows up again in the timed runs, where it is recorded.
             with contextlib.suppress(Exception):
-                inst.plan(scenarios[0].problem(seed))
-    total = len(scenarios) * len(configs) * runs
+                instances[c.label].plan(scenarios[0].problem(seed))
     bar = None
     if progress:
         from tqdm import tqdm
@@ -170,15 +191,26 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
             for cfg in configs:
                 opts_json = json.dumps(dict(cfg.options), sort_keys=True, default=str)
                 for r in range(runs):
+                    old = done.get((sc.name, cfg.label, r))
+                    if old is not None:
+                        routes.append(dict(old))
+                        rows.append(RunRecord.from_line(routes[-1]))
+                        if bar is not None:
+                            bar.update(1)
+                        continue
                     run_seed = seed + r
                     problem = sc.problem(run_seed)
                     air_text = str(problem.space)
                     head = {"scenario": sc.name, "planner": cfg.name, "config": cfg.label,
-                            "run": r, "airspace": air_text}
+                            "run": r, "seed": run_seed, "options": json.loads(opts_json),
+                            "airspace": air_text}
                     t0 = time.perf_counter()
                     try:
                         res = certify_result(instances[cfg.label].plan(problem), problem)
                     except Exception as exc:  # a planner's failure is data, not a crash
+                        intr = interruption(exc)
+                        if intr is not None:  # a signal that native code wrapped
+                            raise intr from None
                         if on_error == "raise":
                             raise
                         msg = str(exc).splitlines()[0] if str(exc) else ""
@@ -196,6 +228,8 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
                             None if res.expansions is None else int(res.expansions),
                             _num(res.min_clearance_m), res.message, air_text))
                         routes.append(dict(head, **_route_json(res)))
+                    if on_run is not None:
+                        on_run(routes[-1])
                     if bar is not None:
                         bar.update(1)
     finally:

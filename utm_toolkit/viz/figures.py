@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..io.outputs import atomic_path
 from .scene import (
     GRID_COLOR,
     KIND_COLORS,
@@ -177,8 +177,6 @@ def save_png(
         fig.suptitle(title)
     fig.tight_layout()
     out = Path(path)
-    try:
-        fig.savefig(out, dpi=dpi)
-    except OSError as exc:
-        raise InputError(f"cannot write PNG file {out}: {exc.strerror}") from None
+    with atomic_path(out, "PNG file") as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
     return out.resolve()

@@ -12,7 +12,7 @@ import base64
 import os
 from pathlib import Path
 
-from ..errors import InputError
+from ..io.outputs import atomic_write
 from .scene import Scene
 
 _TEMPLATE = """<!DOCTYPE html>
@@ -66,12 +66,10 @@ def write_html(scene: Scene, path: str | os.PathLike[str], title: str = "utm-too
 
     Raises
     ------
-    InputError
-        When the file cannot be written (directory missing, permission).
+    OutputError
+        When the file cannot be written (folder missing, permission, full disk, not a
+        regular file); nothing is left at ``path`` then.
     """
     p = Path(path)
-    try:
-        p.write_text(scene_html(scene, title), encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot write HTML file {p}: {exc.strerror}") from None
+    atomic_write(p, scene_html(scene, title), "HTML file")
     return p.resolve()

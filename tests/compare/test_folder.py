@@ -1,0 +1,160 @@
+"""A comparison's folder: every finished run on disk as it ends, marked complete only at the
+end, never mixed with another run, resumable after SIGKILL."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from utm_toolkit.cli import main
+from utm_toolkit.compare.folder import MANIFEST, RUN_LOG, RunFolder, read_run_log
+from utm_toolkit.errors import OutputError
+from utm_toolkit.paper import paper_maps_dir
+
+MAPS = str(paper_maps_dir())
+#: ~40 runs of ~0.1 s: long enough to be killed midway.
+SLOW = ["compare", "--world", MAPS, "--planners", "astar2d", "--pairs", "4", "--runs", "10",
+        "--no-figures", "--no-progress", "--seed", "3"]
+
+
+def _start(out: Path, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", "utm_toolkit.cli", *SLOW, "--out", str(out),
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_lines(p: Path, n: int, proc: subprocess.Popen[str], timeout: float = 120) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if p.exists() and p.read_text().count("\n") >= n:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"{p} did not reach {n} lines")
+
+
+def _manifest(out: Path) -> dict:  # type: ignore[type-arg]
+    return json.loads((out / MANIFEST).read_text())
+
+
+def _lines(out: Path) -> list[dict]:  # type: ignore[type-arg]
+    return [json.loads(x) for x in (out / RUN_LOG).read_text().splitlines()]
+
+
+@pytest.mark.slow
+def test_sigkill_keeps_every_finished_run_and_resume_completes(tmp_path: Path) -> None:
+    out = tmp_path / "cmp"
+    proc = _start(out)
+    _wait_lines(out / RUN_LOG, 3, proc)
+    proc.kill()
+    proc.communicate(timeout=30)
+    man = _manifest(out)
+    assert man["complete"] is False and man["runs_total"] == 40
+    kept = _lines(out)  # every line a whole run: SIGKILL lands between two flushed lines
+    assert 3 <= len(kept) < 40
+    keys = [(x["scenario"], x["config"], x["run"]) for x in kept]
+    assert len(set(keys)) == len(keys)
+    assert not (out / "results.csv").exists()  # the tables come only at the end
+    # the interrupted folder is refused, unless resumed (or overwritten)
+    assert main([*SLOW, "--out", str(out)]) == 2
+    assert main([*SLOW, "--out", str(out), "--resume"]) == 0
+    assert _manifest(out)["complete"] is True and _manifest(out)["runs_done"] == 40
+    final = _lines(out)
+    assert len(final) == 40
+    by_key = {(x["scenario"], x["config"], x["run"]): x for x in final}
+    for old in kept:  # the finished runs were kept, not planned again
+        assert by_key[(old["scenario"], old["config"], old["run"])] == old
+    df = pd.read_csv(out / "results.csv")
+    assert len(df) == 40 and set(zip(df["scenario"], df["run"], strict=True)) == {
+        (f"pair00{i}", r) for i in range(1, 5) for r in range(10)}
+    # a finished comparison is refused too; --overwrite replaces it
+    assert main([*SLOW, "--out", str(out), "--resume"]) == 2
+    assert main([*SLOW, "--out", str(out)]) == 2
+
+
+def test_sigterm_ends_cleanly_with_143_and_an_incomplete_folder(tmp_path: Path) -> None:
+    out = tmp_path / "cmp"
+    proc = _start(out)
+    _wait_lines(out / RUN_LOG, 2, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    lines = err.strip().splitlines()
+    n = len(_lines(out))
+    assert lines == [f"utm compare: interrupted by SIGTERM; {n} of 40 runs kept in "
+                     f"{out / RUN_LOG}; the folder is marked incomplete (--resume continues "
+                     "it)"]
+    assert _manifest(out)["complete"] is False and _manifest(out)["runs_done"] == n
+    assert not [p for p in os.listdir(out) if ".tmp-" in p]
+
+
+def test_resume_must_ask_for_the_same_comparison(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "cmp"
+    args = ["compare", "--world", MAPS, "--planners", "astar3d", "--pairs", "2",
+            "--no-figures", "--no-progress", "--out", str(out)]
+    assert main(args) == 0
+    man = _manifest(out)
+    man["complete"] = False  # as if it had been interrupted
+    (out / MANIFEST).write_text(json.dumps(man))
+    capsys.readouterr()
+    assert main([*args, "--resume", "--runs", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot resume: runs differs from the interrupted comparison's (1 there, 2 now)" \
+        in err and len(err.strip().splitlines()) == 1
+    assert main([*args, "--resume"]) == 0  # the same: nothing left to run, files rewritten
+    assert _manifest(out)["complete"] is True and len(_lines(out)) == 2
+
+
+def test_run_folder_refuses_what_is_not_its_own(tmp_path: Path) -> None:
+    d = tmp_path / "d"
+    RunFolder(d)  # a new folder is created
+    (d / "notes.txt").write_text("mine")
+    for mode in ("new", "overwrite"):
+        with pytest.raises(OutputError, match=r"holds files that are not a comparison's "
+                                              r"\('notes.txt'\)"):
+            RunFolder(d, mode)  # type: ignore[arg-type]
+    os.unlink(d / "notes.txt")
+    (d / "results.csv").write_text("old")  # an earlier version's comparison, no manifest
+    with pytest.raises(OutputError, match="holds the files of an earlier comparison; pass "
+                                          "--overwrite"):
+        RunFolder(d)
+    with pytest.raises(OutputError, match="holds no comparison to resume"):
+        RunFolder(d, "resume")
+    (d / "figures").mkdir()
+    (d / "figures" / "old.png").write_bytes(b"x")
+    RunFolder(d, "overwrite")
+    assert os.listdir(d) == []
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(OutputError, match="exists and is not a folder"):
+        RunFolder(f)
+
+
+def test_a_cut_last_line_is_not_a_run(tmp_path: Path) -> None:
+    d = tmp_path / "d"
+    d.mkdir()
+    good = {"scenario": "pair001", "config": "astar3d", "run": 0, "status": "solved"}
+    (d / RUN_LOG).write_text(json.dumps(good) + "\n" + '{"scenario": "pair001", "con')
+    assert list(read_run_log(d)) == [("pair001", "astar3d", 0)]
+    (d / RUN_LOG).write_text('{"broken\n' + json.dumps(good) + "\n")
+    with pytest.raises(OutputError, match="line 1: not a run of a comparison"):
+        read_run_log(d)
+
+
+def test_bad_out_is_found_before_any_planning(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    f = tmp_path / "file"
+    f.write_text("x")
+    t0 = time.monotonic()
+    for out, needle in ((f, "exists and is not a folder"), ("/sys/utm", "cannot create"),
+                        ("", "the folder name is empty")):
+        assert main(["compare", "--world", MAPS, "--planners", "astar3d", "--pairs", "50",
+                     "--runs", "20", "--out", str(out)]) == 2
+        assert needle in capsys.readouterr().err
+    assert time.monotonic() - t0 < 20  # refused, not planned (1000 runs would take minutes)
