@@ -284,7 +284,7 @@ def test_cli_server_dies_with_the_cli(tmp_path, page, world, flight, sig) -> Non
         proc.wait(timeout=20)
         assert _port_closed(url), f"{url} still answers after {sig.name}"
         if sig == signal.SIGTERM:
-            assert proc.returncode == 0
+            assert proc.returncode == 128 + signal.SIGTERM  # a signalled command says so
     finally:
         with contextlib.suppress(ProcessLookupError):
             proc.kill()

@@ -536,6 +536,9 @@ class OMPLPlanner(BasePlanner):
                 result = recv.recv()
         except (EOFError, OSError):
             result = None
+        except BaseException:  # interrupted (SIGINT/SIGTERM): end the child now, not later
+            child.kill()
+            raise
         finally:
             recv.close()
             child.join(5.0)

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from types import FrameType
 from typing import Any
 
-from ..errors import InputError, ResourceError
+from ..errors import InputError, ResourceError, Terminated
 from .html import viewer_dir
 from .scene import Scene
 
@@ -186,15 +186,20 @@ class ViewerServer:
         self.stop()
 
     def serve_forever(self, announce: Callable[[str], None] | None = None) -> None:
-        """Block until Ctrl-C or SIGTERM, then stop. ``announce`` receives the URL line."""
+        """Block until Ctrl-C, SIGTERM or SIGHUP, stop the server, then re-raise the
+        interruption (KeyboardInterrupt, or :class:`~utm_toolkit.errors.Terminated`) so the
+        caller ends as interrupted (the CLI: status 130/143). ``announce`` receives the URL
+        line. Returns normally when the server stops by itself."""
         say = announce or (lambda s: print(s, flush=True))
         if self.note:
             print(self.note, file=sys.stderr, flush=True)
         say(f"meshcat viewer at {self.url}  (Ctrl-C to stop)")
         stop = threading.Event()
         old: dict[int, Any] = {}
+        got: list[int] = []
 
         def on_signal(signum: int, frame: FrameType | None) -> None:
+            got.append(signum)
             stop.set()
 
         if threading.current_thread() is threading.main_thread():
@@ -204,8 +209,12 @@ class ViewerServer:
             while not stop.wait(0.2) and self.running:
                 pass
         except KeyboardInterrupt:
-            pass
+            got.append(int(signal.SIGINT))
         finally:
             self.stop()
             for signum, handler in old.items():
                 signal.signal(signum, handler)
+        if got:
+            if got[0] == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise Terminated(got[0])
