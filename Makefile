@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PLUGINS := $(wildcard plugins/*/pyproject.toml)
 
-.PHONY: install demo test test-fast bench lint system-deps clean
+.PHONY: install demo test test-fast corpus bench lint system-deps clean
 
 $(STAMP): pyproject.toml $(PLUGINS) scripts/install-system-deps.sh
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -31,6 +31,10 @@ test: install system-deps
 # Markers (pyproject [tool.pytest.ini_options]): slow = over ~5 s, browser = headless Chromium.
 test-fast: install
 	$(BIN)/python -m pytest -n 2 --dist loadfile -m "not slow and not browser"
+
+# Issue 15's whole corpus of hostile invocations (make test runs a quarter of it).
+corpus: install
+	UTM_CORPUS=full $(BIN)/python -m pytest tests/reliability -q
 
 bench: install
 	$(BIN)/python -m benchmarks

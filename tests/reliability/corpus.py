@@ -1,0 +1,862 @@
+"""A generated corpus of hostile ``utm`` invocations (issue 15), deterministic for a seed.
+
+:func:`build` writes the input files (maps, PGMs, .npy stacks and sidecars, SDF worlds,
+meshes, route, flight, pairs, vehicle and regulation files, FIFOs, directories where files
+are expected) under a root folder and returns the cases: the arguments of one ``utm``
+invocation, the exit statuses it may end with, and optionally a fault (a file-size limit that
+makes writes fail like a full disk), a signal to send and a check of the files it leaves.
+
+Groups (``case["group"]``): ``map_yaml``, ``map_file``, ``levels``, ``pgm``, ``npy``,
+``npy_sidecar``, ``npy_options``, ``sdf``, ``city``, ``cli_plan``, ``cli_simulate``,
+``cli_compare``, ``cli_raster``, ``cli_view``, ``cli_paper``, ``routes``, ``flight``,
+``pairs``, ``vehicle``, ``regulation``, ``output``, ``signal``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import shutil
+import signal
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+Case = dict[str, Any]
+
+#: Start and goal in the small maps world (20 x 20 m, levels 55 and 65 m).
+S_OK, G_OK = "2.5,2.5,0", "17.5,17.5,0"
+#: ... and in the small SDF world (0..100 m, one box in the middle).
+S_SDF, G_SDF = "10,10,0", "90,90,0"
+
+# A YAML document whose 9 aliases expand to 9^9 (387 million) strings.
+_BOMB_DEFS = "\n".join(
+    [f"{'a'}0: &l0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    + [f"a{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]" for i in range(1, 9)])
+BOMB_REF = "*l8"
+
+#: Hostile numbers as text (CLI values).
+NUMS = ["0", "-0", "-1", "1e-310", "1e-300", "1e-7", "0.001", "1e300", "1e308", "-1e308",
+        "inf", "-inf", "nan", "1" * 5000, "abc", "", "2147483648", "-2147483649",
+        "18446744073709551616", "1e6", "0x10", " 5 "]
+#: Hostile integers as text.
+INTS = ["0", "-1", "1", "3", "100000000", "2147483648", "99999999999999999999", "1e3", "abc",
+        "", "nan", "1" * 5000]
+#: Hostile YAML values (the text after ``key: ``).
+YAML_VALUES = {
+    "bomb": BOMB_REF, "deep": "[" * 100_000 + "]" * 100_000, "digits": "1" * 5000,
+    "big": "1e300", "neg": "-1", "zero": "0", "nan": ".nan", "inf": ".inf", "str": "abc",
+    "list": "[1, 2]", "null": "null", "map": "{a: 1}", "bool": "true", "hex": "0x1F",
+    "recursive": "&r [*r]", "longstr": "x" * 200_000, "tiny": "1e-310",
+}
+
+
+# ----------------------------------------------------------------------------- files
+def pgm_bytes(pixels: np.ndarray, maxval: int = 255) -> bytes:
+    h, w = pixels.shape
+    body = pixels.astype(">u2" if maxval > 255 else np.uint8).tobytes()
+    return f"P5\n{w} {h}\n{maxval}\n".encode() + body
+
+
+def map_yaml(image: str = "map55.pgm", extra: str = "", **fields: str) -> str:
+    base = {"image": image, "resolution": "1.0", "origin": "[0.0, 0.0, 0.0]", "negate": "0",
+            "occupied_thresh": "0.65", "free_thresh": "0.196"}
+    base.update(fields)
+    return (extra + "\n" if extra else "") + "".join(f"{k}: {v}\n" for k, v in base.items())
+
+
+def _pixels() -> np.ndarray:
+    px = np.full((20, 20), 254, np.uint8)
+    px[8:12, 8:12] = 0
+    return px
+
+
+def write_maps(d: Path, yaml55: str | bytes | None = None, pgm55: bytes | None = None,
+               levels: str | bytes | None = None) -> Path:
+    """A maps folder with map55 and map65 (20 x 20 cells of 1 m, a block in the middle)."""
+    d.mkdir(parents=True, exist_ok=True)
+    for alt in (55, 65):
+        (d / f"map{alt}.pgm").write_bytes(pgm_bytes(_pixels()))
+        (d / f"map{alt}.yaml").write_text(map_yaml(f"map{alt}.pgm"))
+    if yaml55 is not None:
+        p = d / "map55.yaml"
+        p.write_bytes(yaml55 if isinstance(yaml55, bytes) else yaml55.encode())
+    if pgm55 is not None:
+        (d / "map55.pgm").write_bytes(pgm55)
+    if levels is not None:
+        (d / "levels.yaml").write_bytes(levels if isinstance(levels, bytes) else levels.encode())
+    return d
+
+
+def npy_header(shape: str, descr: str = "|b1", fortran: str = "False") -> bytes:
+    """A raw .npy v1.0 header (any text for the shape and dtype, even invalid ones)."""
+    d = f"{{'descr': '{descr}', 'fortran_order': {fortran}, 'shape': {shape}, }}"
+    pad = 64 - (10 + len(d) + 1) % 64
+    hdr = (d + " " * pad + "\n").encode("latin-1")
+    return b"\x93NUMPY\x01\x00" + len(hdr).to_bytes(2, "little") + hdr
+
+
+def sdf_world(models: str, plugin: str | None = None) -> str:
+    if plugin is None:
+        plugin = ("<plugin name='gazebo_occupancy_map' filename='libgazebo_2Dmap_plugin.so'>"
+                  "<map_size_x>100</map_size_x><map_size_y>100</map_size_y>"
+                  "<init_robot_x>50</init_robot_x><init_robot_y>50</init_robot_y></plugin>")
+    return f"<?xml version='1.0'?><sdf version='1.6'><world name='w'>{plugin}{models}</world></sdf>"
+
+
+def box_model(size: str = "10 10 30", pose: str = "50 50 15 0 0 0", name: str = "b") -> str:
+    return (f"<model name='{name}'><static>1</static><pose>{pose}</pose><link name='l'>"
+            f"<collision name='c'><geometry><box><size>{size}</size></box></geometry>"
+            "</collision></link></model>")
+
+
+def geometry_model(geometry: str, pose: str = "50 50 15 0 0 0") -> str:
+    return (f"<model name='g'><static>1</static><pose>{pose}</pose><link name='l'>"
+            f"<collision name='c'><geometry>{geometry}</geometry></collision></link></model>")
+
+
+def _fifo(p: Path) -> Path:
+    p.parent.mkdir(parents=True, exist_ok=True)
+    if not p.exists():
+        os.mkfifo(p)
+    return p
+
+
+def _symlink(p: Path, target: str) -> Path:
+    p.parent.mkdir(parents=True, exist_ok=True)
+    if not p.is_symlink():
+        p.symlink_to(target)
+    return p
+
+
+def _route(waypoints: Any, **kw: Any) -> dict[str, Any]:
+    r = {"planner": "astar3d", "status": "solved", "length_m": 100.0, "time_ms": 1.0,
+         "expansions": 10, "waypoints": waypoints, "margin_m": 0.0, "min_clearance_m": 1.0}
+    r.update(kw)
+    return r
+
+
+FLIGHT_HEADER = "t,x,y,z,vx,vy,vz,qw,qx,qy,qz,p,q,r,u1,u2,u3,u4"
+
+
+def _flight_rows(n: int = 5, scale: float = 1.0) -> str:
+    rows = [",".join(str(v) for v in [0.1 * k, 2 + k * scale, 2 + k * scale, 1.0 * k,
+                                      0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 300, 300, 300, 300])
+            for k in range(n)]
+    return FLIGHT_HEADER + "\n" + "\n".join(rows) + "\n"
+
+
+# ----------------------------------------------------------------------------- builder
+class _Builder:
+    def __init__(self, root: Path, seed: int) -> None:
+        self.root = root
+        self.files = root / "files"
+        self.files.mkdir(parents=True, exist_ok=True)
+        self.rng = random.Random(seed)
+        self.cases: list[Case] = []
+        self.n = 0
+        self.maps_ok = write_maps(self.files / "maps_ok")
+        self.sdf_ok = self.put("ok.world", sdf_world(box_model()))
+        self.vehicle_ok = self.files / "vehicle_ok.yaml"
+        from utm_toolkit.dynamics.quad import vehicle_template_path
+
+        shutil.copy(vehicle_template_path(), self.vehicle_ok)
+
+    def put(self, name: str, content: str | bytes) -> Path:
+        p = self.files / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(content.encode() if isinstance(content, str) else content)
+        return p
+
+    def sparse(self, name: str, head: str | bytes, size: int) -> Path:
+        """A file of ``size`` bytes: ``head`` then a hole (NUL bytes), made instantly."""
+        p = self.put(name, head)
+        with open(p, "r+b") as fh:
+            fh.truncate(size)
+        return p
+
+    def add(self, group: str, argv: list[str], expect: tuple[int, ...] = (0, 2), **kw: Any
+            ) -> None:
+        self.n += 1
+        cid = f"{self.n:04d}-{group}"
+        self.cases.append({"id": cid, "group": group, "argv": [str(a) for a in argv],
+                           "expect": list(expect), **kw})
+
+
+def _refused(name: str, *refused: str) -> tuple[int, ...]:
+    """Exit 2 only, for the inputs the issue found *accepted silently* (negative levels, a
+    PGM longer than its header, an empty SDF size, --repeats 0, ...) or that must be refused
+    rather than half-handled (a 1e300 m cylinder); exit 0 or 2 for the others."""
+    return (2,) if name in refused else (0, 2)
+
+
+def _world_commands(src: str, *, planning: bool = True, grid: bool = True) -> list[list[str]]:
+    cmds = [["world", "info", src]]
+    if planning:
+        s, g = (S_SDF, G_SDF) if src.endswith((".world", ".sdf")) else (S_OK, G_OK)
+        cmds.append(["plan", "--world", src, "--start", s, "--goal", g, "--time-budget", "2"])
+    if grid:
+        cmds.append(["view", "--grid", src, "--png", "out.png"])
+    return cmds
+
+
+def _map_yaml_cases(b: _Builder) -> None:
+    fields = ["image", "resolution", "origin", "negate", "mode", "occupied_thresh",
+              "free_thresh"]
+    for field in fields:
+        values = dict(YAML_VALUES)
+        if field == "image":
+            fifo = _fifo(b.files / "fifo_image.pgm")
+            values.update({"devzero": "/dev/zero", "passwd": "../../etc/passwd",
+                           "abs_passwd": "/etc/passwd", "fifo": str(fifo),
+                           "dir": str(b.files), "missing": "nope.pgm", "empty": "''",
+                           "self": "map55.yaml", "proc": "/proc/self/mem"})
+        for name, v in values.items():
+            extra = _BOMB_DEFS if v == BOMB_REF else ""
+            d = write_maps(b.files / f"map_yaml_{field}_{name}",
+                           yaml55=map_yaml(extra=extra, **{field: v}))
+            for argv in _world_commands(str(d), grid=False)[: 1 + (b.rng.random() < 0.5)]:
+                b.add("map_yaml", argv)
+
+
+def _map_file_cases(b: _Builder) -> None:
+    good = map_yaml()
+    variants: dict[str, bytes | str] = {
+        "latin1": ("# caf\xe9\n" + good).encode("latin-1"),
+        "utf16": good.encode("utf-16"),
+        "empty": b"",
+        "binary": bytes(b.rng.randrange(256) for _ in range(2000)),
+        "huge": b"",
+        "deep": "[" * 100_000 + "]" * 100_000,
+        "recursive": "&a [*a]",
+        "toplist": "- 1\n- 2\n",
+        "dupkeys": good + "resolution: 2.0\n",
+        "tabs": "image:\tmap55.pgm\n\tresolution: 1\n",
+        "multidoc": good + "---\n" + good,
+        "nul": good + "\x00",
+        "pytag": "!!python/object/apply:os.system ['echo pwned']\n",
+        "bomb_top": _BOMB_DEFS + "\nx: " + BOMB_REF + "\n",
+        "longline": "image: " + "a" * 500_000 + "\n",
+        "bom": b"\xef\xbb\xbf" + good.encode(),
+    }
+    for name, content in variants.items():
+        d = write_maps(b.files / f"map_file_{name}", yaml55=content)
+        if name == "huge":
+            b.sparse(str((d / "map55.yaml").relative_to(b.files)), good, 3 << 20)
+        for argv in _world_commands(str(d), grid=False):
+            b.add("map_file", argv)
+    specials = {
+        "fifo": lambda d: _fifo(d / "map55.yaml"),
+        "dir": lambda d: (d / "map55.yaml").mkdir(),
+        "devzero": lambda d: _symlink(d / "map55.yaml", "/dev/zero"),
+        "loop": lambda d: _symlink(d / "map55.yaml", str(d / "map55.yaml")),
+        "pgm_fifo": lambda d: _fifo(d / "map55.pgm"),
+        "pgm_devzero": lambda d: _symlink(d / "map55.pgm", "/dev/zero"),
+        "pgm_dir": lambda d: (d / "map55.pgm").mkdir(),
+    }
+    for name, make in specials.items():
+        d = b.files / f"map_special_{name}"
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "map65.pgm").write_bytes(pgm_bytes(_pixels()))
+        (d / "map65.yaml").write_text(map_yaml("map65.pgm"))
+        if not name.startswith("pgm"):
+            (d / "map55.pgm").write_bytes(pgm_bytes(_pixels()))
+        else:
+            (d / "map55.yaml").write_text(map_yaml())
+        make(d)
+        for argv in _world_commands(str(d), grid=False):
+            b.add("map_file", argv)
+        b.add("map_file", ["world", "info", str(d / "map55.yaml")])
+        b.add("map_file", ["world", "info", str(d / "map55.pgm")])
+
+
+def _levels_cases(b: _Builder) -> None:
+    variants: dict[str, str | bytes] = {
+        "scalar": "levels: 55\n", "negative": "levels: [-70, -10]\n",
+        "neg_map": "levels: {map55.yaml: -70, map65.yaml: -10}\n",
+        "bomb": _BOMB_DEFS + "\nlevels: " + BOMB_REF + "\n", "deep": "levels: " + YAML_VALUES["deep"],
+        "latin1": "# \xe9\nlevels: [55, 65]\n".encode("latin-1"),
+        "utf16": "levels: [55, 65]\n".encode("utf-16"), "big": "levels: [1e300, 1e301]\n",
+        "digits": f"levels: [{'1' * 5000}, 2]\n", "nan": "levels: [.nan, 65]\n",
+        "wrongcount": "levels: [55]\n", "strings": "levels: [a, b]\n", "equal": "levels: [55, 55]\n",
+        "many": "levels: [" + ", ".join(str(i) for i in range(5000)) + "]\n",
+        "range_huge": "levels: '0:1e9:1'\n", "map_unknown": "levels: {nope.yaml: 3}\n",
+        "empty": "", "null": "levels: null\n", "recursive": "levels: &r [*r]\n",
+        "mapping_list": "levels: {map55.yaml: [1], map65.yaml: 2}\n",
+    }
+    for name, content in variants.items():
+        d = write_maps(b.files / f"levels_{name}", levels=content)
+        for argv in _world_commands(str(d), grid=False):
+            b.add("levels", argv, expect=_refused(name, "negative", "neg_map"))
+    d = write_maps(b.files / "levels_fifo")
+    _fifo(d / "levels.yaml")
+    b.add("levels", ["world", "info", str(d)])
+    d = write_maps(b.files / "levels_dir")
+    (d / "levels.yaml").mkdir(exist_ok=True)
+    b.add("levels", ["world", "info", str(d)])
+
+
+def _pgm_cases(b: _Builder) -> None:
+    px = _pixels()
+    good = pgm_bytes(px)
+    ascii_body = " ".join(str(v) for v in px.reshape(-1))
+    variants = {
+        "truncated": good[:-50], "header_only": b"P5\n20 20\n255\n",
+        "extra_data": b"P5\n10 10\n255\n" + bytes(400),
+        "ascii_40digit": f"P2\n20 20\n255\n{'9' * 40} ".encode() + ascii_body.encode(),
+        "ascii_negative": b"P2\n20 20\n255\n-5 " + ascii_body.encode(),
+        "ascii_above_max": b"P2\n20 20\n100\n" + ascii_body.encode(),
+        "ascii_ok": b"P2\n20 20\n255\n" + ascii_body.encode(),
+        "ascii_short": b"P2\n20 20\n255\n1 2 3",
+        "ascii_words": b"P2\n20 20\n255\n" + b"x " * 400,
+        "maxval0": b"P5\n20 20\n0\n" + px.tobytes(),
+        "maxval_big": b"P5\n20 20\n70000\n" + px.tobytes(),
+        "maxval_digits": b"P5\n20 20\n" + b"9" * 40 + b"\n" + px.tobytes(),
+        "width0": b"P5\n0 20\n255\n", "width_neg": b"P5\n-5 20\n255\n" + px.tobytes(),
+        "width_digits": b"P5\n" + b"9" * 40 + b" 20\n255\n" + px.tobytes(),
+        "huge_dims": b"P5\n100000 100000\n255\n" + px.tobytes(),
+        "magic": b"P7\n20 20\n255\n" + px.tobytes(), "p6": b"P6\n20 20\n255\n" + px.tobytes(),
+        "comments": b"P5\n#c\n#c\n20 #x\n20\n#y\n255\n" + px.tobytes(),
+        "empty": b"", "bits16": pgm_bytes(px.astype(np.uint16) * 200, 65535),
+        "tiny": pgm_bytes(np.full((1, 1), 254, np.uint8)),
+        "float_dims": b"P5\n20.5 20\n255\n" + px.tobytes(),
+        "other_size": pgm_bytes(np.full((30, 30), 254, np.uint8)),
+        "garbage": bytes(b.rng.randrange(256) for _ in range(600)),
+    }
+    for name, content in variants.items():
+        d = write_maps(b.files / f"pgm_{name}", pgm55=content)
+        for argv in _world_commands(str(d), grid=False):
+            b.add("pgm", argv, expect=_refused(name, "extra_data"))
+    b.add("pgm", ["world", "info", str(b.files / "pgm_ascii_ok" / "map55.pgm")])
+
+
+def _npy_cases(b: _Builder) -> None:
+    ok = np.zeros((2, 20, 20), bool)
+    ok[:, 8:12, 8:12] = True
+    side = "resolution: 1.0\norigin: [0.0, 0.0]\nlevels: [55, 65]\n"
+    raw_ok = npy_header("(2, 20, 20)") + ok.tobytes()
+    variants: dict[str, bytes] = {
+        "truncated": raw_ok[:-100], "header_bigger": npy_header("(2, 20, 20)")[:40],
+        "negative": npy_header("(-1, 20, 20)") + ok.tobytes(),
+        "zero": npy_header("(0, 20, 20)"), "object": npy_header("(2, 20, 20)", "|O") + bytes(64),
+        "huge_shape": npy_header("(100000, 100000, 100000)") + bytes(100),
+        "digits_shape": npy_header(f"({'9' * 40}, 2, 2)") + bytes(100),
+        "bad_magic": b"\x93NUMPX" + raw_ok[6:], "version3": b"\x93NUMPY\x03\x00" + raw_ok[8:],
+        "garbage_header": b"\x93NUMPY\x01\x00\x20\x00" + b"{'x': __import__('os')}      \n",
+        "complex": npy_header("(2, 20, 20)", "<c16") + bytes(2 * 400 * 16),
+        "structured": npy_header("(2, 20, 20)", "[('a', '<i4')]") + bytes(2 * 400 * 4),
+        "fortran": npy_header("(2, 20, 20)", fortran="True") + ok.tobytes(),
+        "empty": b"", "text": b"hello",
+        "unicode_dtype": npy_header("(2, 20, 20)", "<U4") + bytes(2 * 400 * 16),
+        "shape_str": npy_header("'abc'") + bytes(10),
+        "shape_float": npy_header("(2.5, 20, 20)") + bytes(10),
+    }
+    arrays = {
+        "float_half": np.full((2, 20, 20), 0.5), "int2": np.full((2, 20, 20), 2, np.int64),
+        "nan": np.full((2, 20, 20), np.nan), "dim4": np.zeros((1, 2, 20, 20), bool),
+        "dim1": np.zeros(20, bool), "dim2": ok[0], "ok": ok, "ints01": ok.astype(np.int8),
+        "big_endian": ok.astype(">i4"), "one_cell": np.zeros((2, 1, 1), bool),
+    }
+    for name, content in variants.items():
+        p = b.put(f"npy_{name}/grid.npy", content)
+        (p.parent / "grid.yaml").write_text(side)
+        for argv in _world_commands(str(p), grid=False):
+            b.add("npy", argv)
+    for name, arr in arrays.items():
+        p = b.files / f"npy_{name}" / "grid.npy"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        np.save(p, arr)
+        (p.parent / "grid.yaml").write_text(side)
+        for argv in _world_commands(str(p), grid=False):
+            b.add("npy", argv)
+    sidecars: dict[str, str | bytes] = {
+        "scalar_levels": "resolution: 1\norigin: [0, 0]\nlevels: 55\n",
+        "neg_levels": "resolution: 1\norigin: [0, 0]\nlevels: [-70, -60]\n",
+        "bomb": _BOMB_DEFS + "\nresolution: 1\norigin: [0, 0]\nlevels: " + BOMB_REF + "\n",
+        "latin1": "# \xe9\nresolution: 1\norigin: [0, 0]\nlevels: [55, 65]\n".encode("latin-1"),
+        "tiny_res": "resolution: 1e-310\norigin: [0, 0]\nlevels: [55, 65]\n",
+        "digits_res": f"resolution: {'1' * 5000}\norigin: [0, 0]\nlevels: [55, 65]\n",
+        "big_origin": "resolution: 1\norigin: [1e300, 0]\nlevels: [55, 65]\n",
+        "str_origin": "resolution: 1\norigin: 'a,b'\nlevels: [55, 65]\n",
+        "range_huge": "resolution: 1\norigin: [0, 0]\nlevels: '0:1e9:1'\n",
+        "range_tiny": "resolution: 1\norigin: [0, 0]\nlevels: '55:115:1e-300'\n",
+        "range_inf": "resolution: 1\norigin: [0, 0]\nlevels: '0:inf:1'\n",
+        "many_levels": "resolution: 1\norigin: [0, 0]\nlevels: [" + ",".join(
+            str(i) for i in range(3000)) + "]\n",
+        "neg_res": "resolution: -1\norigin: [0, 0]\nlevels: [55, 65]\n",
+        "deep": "resolution: " + YAML_VALUES["deep"],
+        "list_top": "- 1\n", "str_levels": "resolution: 1\norigin: [0, 0]\nlevels: [a, b]\n",
+        "levels_map": "resolution: 1\norigin: [0, 0]\nlevels: {a: 1}\n",
+        "origin_1": "resolution: 1\norigin: [0]\nlevels: [55, 65]\n",
+        "huge_res": "resolution: 1e300\norigin: [0, 0]\nlevels: [55, 65]\n",
+    }
+    for name, content in sidecars.items():
+        p = b.files / f"npy_side_{name}" / "grid.npy"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        np.save(p, ok)
+        (p.parent / "grid.yaml").write_bytes(content if isinstance(content, bytes)
+                                             else content.encode())
+        for argv in _world_commands(str(p), grid=False):
+            b.add("npy_sidecar", argv, expect=_refused(name, "neg_levels", "tiny_res"))
+    for name, make in (("fifo", _fifo), ("dir", lambda q: q.mkdir(exist_ok=True))):
+        p = b.files / f"npy_side_{name}" / "grid.npy"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        np.save(p, ok)
+        make(p.parent / "grid.yaml")
+        b.add("npy_sidecar", ["world", "info", str(p)])
+    bare = b.files / "npy_bare" / "grid.npy"
+    bare.parent.mkdir(parents=True, exist_ok=True)
+    np.save(bare, ok)
+    opts = {"--resolution": NUMS, "--origin": [f"{v},0" for v in NUMS] + ["1,2,3,4", "a"],
+            "--levels": ["0:1e9:1", "55:115:1e-300", "0:inf:1", "-70:-10:10", "a", "",
+                         "55,55", "65,55", "1e300,1e301", "55:65:10", "55", "55:65:0",
+                         "nan,65", "55:65:-10", ",", "55,,65"]}
+    base = {"--resolution": "1", "--origin": "0,0", "--levels": "55,65"}
+    for flag, values in opts.items():
+        for v in values:
+            kw = dict(base, **{flag: v})
+            args = [x for k, val in kw.items() for x in (f"{k}={val}",)]
+            b.add("npy_options", ["plan", "--world", str(bare), *args, "--start", S_OK,
+                                  "--goal", G_OK], expect=_refused(v, "-70:-10:10", "1e-310"))
+
+
+def _sdf_cases(b: _Builder) -> None:
+    tri = b.put("mesh_tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    nanmesh = b.put("mesh_nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n"
+                                    "f 1 3 4\nf 2 3 4\n")
+    bigmesh = b.put("mesh_big.obj", "v 1e300 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n"
+                                    "f 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    garbage = b.put("mesh_garbage.stl", bytes(b.rng.randrange(256) for _ in range(3000)))
+    line = b.put("mesh_line.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    fifo_mesh = _fifo(b.files / "mesh_fifo.stl")
+    nested = "".join(f"<model name='m{i}'>" for i in range(5000)) + box_model() + \
+        "</model>" * 5000
+    many = "".join(box_model("1 1 1", f"{(i % 90) + 5} {(i // 90) % 90 + 5} 0.5 0 0 0",
+                             f"b{i}") for i in range(3000))
+    bomb = ("<?xml version='1.0'?><!DOCTYPE lolz [<!ENTITY lol 'lol'>"
+            + "".join(f"<!ENTITY lol{i} '" + f"&lol{i - 1};" * 10 + "'>" if i else
+                      "<!ENTITY lol0 '&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;'>"
+                      for i in range(10))
+            + "]><sdf version='1.6'><world name='w'><model name='&lol9;'/></world></sdf>")
+    xxe = ("<?xml version='1.0'?><!DOCTYPE x [<!ENTITY e SYSTEM 'file:///etc/passwd'>]>"
+           "<sdf version='1.6'><world name='w'><model name='&e;'/></world></sdf>")
+
+    def mesh(uri: str) -> str:
+        return geometry_model(f"<mesh><uri>{uri}</uri></mesh>")
+
+    variants: dict[str, str | bytes] = {
+        "cyl_huge": sdf_world(geometry_model(
+            "<cylinder><radius>1e300</radius><length>1e300</length></cylinder>")),
+        "box_huge": sdf_world(box_model("1e300 1e300 1e300")),
+        "pose_huge": sdf_world(box_model(pose="1e300 1e300 1e300 0 0 0")),
+        "pose_nan": sdf_world(box_model(pose="nan 0 0 0 0 0")),
+        "pose_rot_huge": sdf_world(box_model(pose="50 50 15 1e300 0 0")),
+        "size_empty": sdf_world(box_model("")), "size_two": sdf_world(box_model("1 2")),
+        "size_text": sdf_world(box_model("a b c")), "size_neg": sdf_world(box_model("-1 2 3")),
+        "size_tiny": sdf_world(box_model("1e-310 1 1")),
+        "sphere_huge": sdf_world(geometry_model("<sphere><radius>1e300</radius></sphere>")),
+        "sphere_zero": sdf_world(geometry_model("<sphere><radius>0</radius></sphere>")),
+        "mesh_tri": sdf_world(mesh(str(tri))), "mesh_nan": sdf_world(mesh(str(nanmesh))),
+        "mesh_big": sdf_world(mesh(str(bigmesh))), "mesh_devzero": sdf_world(mesh("/dev/zero")),
+        "mesh_fifo": sdf_world(mesh(str(fifo_mesh))), "mesh_missing": sdf_world(mesh("nope.stl")),
+        "mesh_dir": sdf_world(mesh(str(b.files))), "mesh_garbage": sdf_world(mesh(str(garbage))),
+        "mesh_line": sdf_world(mesh(str(line))),
+        "nested5000": sdf_world(nested), "many3000": sdf_world(many),
+        "bomb": bomb, "xxe": xxe, "malformed": "<sdf version='1.6'><world>",
+        "latin1": sdf_world(box_model(name="caf\xe9")).encode("latin-1"),
+        "utf16": sdf_world(box_model()).encode("utf-16"),
+        "plugin_huge": sdf_world(box_model(), plugin=(
+            "<plugin name='gazebo_occupancy_map' filename='x'><map_size_x>1e300</map_size_x>"
+            "<map_size_y>1e300</map_size_y></plugin>")),
+        "plugin_nan": sdf_world(box_model(), plugin=(
+            "<plugin name='gazebo_occupancy_map' filename='x'><map_size_x>nan</map_size_x>"
+            "</plugin>")),
+        "plugin_neg": sdf_world(box_model(), plugin=(
+            "<plugin name='gazebo_occupancy_map' filename='x'><map_size_x>-5</map_size_x>"
+            "</plugin>")),
+        "scale_huge": sdf_world(box_model() + "<state world_name='w'><model name='b'>"
+                                "<scale>1e300 1e300 1e300</scale></model></state>"),
+        "state_pose_huge": sdf_world(box_model() + "<state world_name='w'><model name='b'>"
+                                     "<pose>1e300 0 0 0 0 0</pose></model></state>"),
+        "no_name": sdf_world("<model><link name='l'/></model>"),
+        "include": sdf_world("<include><uri>model://x</uri></include>"),
+        "heightmap": sdf_world(geometry_model("<heightmap><uri>x.png</uri></heightmap>")),
+        "empty": "",
+        "digits": sdf_world(box_model(f"{'1' * 5000} 1 1")),
+        "deep_xml": "<sdf version='1.6'>" + "<a>" * 100_000 + "</a>" * 100_000 + "</sdf>",
+        "version": "<sdf version='9.9'><world name='w'/></sdf>",
+        "ok_many_small": sdf_world("".join(box_model("2 2 10", f"{10 + 8 * i} 20 5 0 0 0",
+                                                     f"b{i}") for i in range(10))),
+    }
+    for name, content in variants.items():
+        p = b.put(f"sdf_{name}.world", content)
+        cmds = _world_commands(str(p), grid=False)
+        cmds.append(["world", "raster", str(p), "--out", "raster", "--levels", "55"])
+        for argv in cmds:
+            b.add("sdf", argv, timeout_s=60.0 if name.startswith("many") else 30.0,
+                  expect=_refused(name, "size_empty", "cyl_huge", "box_huge", "pose_huge",
+                                  "mesh_tri", "plugin_huge", "size_tiny"))
+    huge = b.sparse("sdf_huge_file.world", sdf_world(box_model()), 70 << 20)
+    b.add("sdf", ["world", "info", str(huge)])
+    f = _fifo(b.files / "sdf_fifo.world")
+    b.add("sdf", ["world", "info", str(f)])
+    d = b.files / "sdf_dir.world"
+    d.mkdir(exist_ok=True)
+    b.add("sdf", ["world", "info", str(d)])
+    z = _symlink(b.files / "sdf_devzero.world", "/dev/zero")
+    b.add("sdf", ["plan", "--world", str(z), "--start", S_SDF, "--goal", G_SDF])
+
+
+def _city_cases(b: _Builder) -> None:
+    specs = ["city:-1", "city:1:1e9", "city:1:100000", "city:1:20000", "city:x", "city:1:inf",
+             "city:1:nan", "city:1:-5", "city:1:0", "city:99999999999999999999999",
+             "city:1:54", "city:1:1e-300", "city:", "city:1:2:3", "city:1.5", "city:0x10",
+             f"city:1:{'1' * 5000}", "city:1: ", "city:1:300", "city:18446744073709551616",
+             "city:1:1e6", "city:1:-inf", "city:-0", "city: 1"]
+    for s in specs:
+        b.add("city", ["world", "info", s])
+        b.add("city", ["plan", "--world", s, "--start", "-96,-96,0", "--goal", "96,96,0",
+                       "--time-budget", "2"])
+        if b.rng.random() < 0.5:
+            b.add("city", ["view", "--world", s, "--png", "out.png"])
+
+
+def _cli_cases(b: _Builder) -> None:
+    maps = str(b.maps_ok)
+    plan = ["plan", "--world", maps, "--start", S_OK, "--goal", G_OK]
+    float_flags = {"--margin": NUMS, "--time-budget": NUMS, "--resolution": NUMS[:8]}
+    for flag, values in float_flags.items():
+        for v in values:
+            b.add("cli_plan", [*plan, f"{flag}={v}"])
+    for flag in ("--seed", "--reduce", "--paper-inflation"):
+        for v in INTS:
+            b.add("cli_plan", [*plan, f"{flag}={v}"])
+    for v in NUMS:
+        b.add("cli_plan", ["plan", "--world", maps, f"--start={v},2.5,0", "--goal", G_OK])
+        b.add("cli_plan", ["plan", "--world", maps, "--start", S_OK, f"--goal=17.5,17.5,{v}"])
+        b.add("cli_plan", [*plan, "-o", f"weight={v}"])
+        b.add("cli_plan", [*plan, f"--airspace=band:{v},100"])
+        b.add("cli_plan", [*plan, "--planner", "rrtconnect", "-o", f"range={v}",
+                           "--time-budget", "1"])
+    for v in ["band:nan,inf", "band:-1e300,1e300", "band:1,1", "band:", "band:1", "bands",
+              "band:50,1e300", "band:0,1e6", "band:60,60.000001"]:
+        b.add("cli_plan", [*plan, f"--airspace={v}"])
+    for p in ("astar3d", "astar2d", "thetastar", "rrtconnect", "aorrtc", "nope", "", "RRT"):
+        b.add("cli_plan", [*plan, "--planner", p, "--time-budget", "1"])
+    # simulate: a short route on the small maps
+    sim = ["simulate", "--world", maps, "--start", S_OK, "--goal", G_OK]
+    for flag, values in {"--dt": NUMS + ["0.005", "0.02"], "--cruise-speed": NUMS + ["0.01"],
+                         "--gust": NUMS}.items():
+        for v in values:
+            b.add("cli_simulate", [*sim, f"{flag}={v}"], expect=(0, 1, 2), timeout_s=60.0)
+    for v in NUMS[:14]:
+        b.add("cli_simulate", [*sim, f"--wind={v},0,0"], expect=(0, 1, 2), timeout_s=60.0)
+    # compare
+    cmp_ = ["compare", "--world", maps, "--planners", "astar3d", "--no-figures",
+            "--no-progress", "--out", "cmp"]
+    for flag, values in {"--runs": INTS, "--pairs": INTS, "--seed": INTS}.items():
+        for v in values:
+            extra = [] if flag == "--pairs" else ["--pairs", "2"]
+            b.add("cli_compare", [*cmp_, *extra, f"{flag}={v}"], timeout_s=60.0)
+    for flag in ("--time-budget", "--margin"):
+        for v in NUMS:
+            b.add("cli_compare", [*cmp_, "--pairs", "2", f"{flag}={v}"], timeout_s=60.0)
+    for v in ["astar3d,astar3d", ",", "astar3d:", "astar3d:weight", "astar3d:weight=x",
+              "a" * 5000, "astar3d:heuristic=octile,astar2d:reduce=0", "rrt:range=-1"]:
+        b.add("cli_compare", ["compare", "--world", maps, "--planners", v, "--pairs", "1",
+                              "--out", "cmp", "--no-figures", "--no-progress"])
+    # world raster
+    ras = ["world", "raster", "city:1", "--out", "r"]
+    for v in NUMS:
+        b.add("cli_raster", [*ras, f"--resolution={v}"], timeout_s=60.0)
+        b.add("cli_raster", [*ras, f"--margin={v}"], timeout_s=60.0)
+        b.add("cli_raster", [*ras, f"--bounds={v},0,10,10"], timeout_s=60.0)
+        b.add("cli_raster", [*ras, f"--bounds=0,0,{v},{v}"], timeout_s=60.0)
+    for v in ["0:1e9:1", "55:115:1e-300", "0:inf:1", "-70:-10:10", "a", "", "55:55:1",
+              "1e308:1e308:1", "0:10000:0.01", "55,65", "-5", "55:65:nan"]:
+        b.add("cli_raster", [*ras, f"--levels={v}"], timeout_s=60.0,
+              expect=_refused(v, "-70:-10:10", "0:1e9:1"))
+    b.add("cli_raster", ["world", "raster", "city:1:20000", "--resolution", "0.1", "--out",
+                         "r"], timeout_s=60.0)
+    b.add("cli_raster", ["world", "raster", "city:1", "--resolution", "0.001", "--out", "r"])
+    # view
+    view = ["view", "--world", "city:1", "--png", "out.png"]
+    for v in NUMS:
+        b.add("cli_view", [*view, f"--margin={v}"], timeout_s=60.0)
+    for v in INTS:
+        b.add("cli_view", [*view, f"--max-faces={v}"], timeout_s=60.0)
+    for v in ["-1", "70000", "abc", "99999999999999999999"]:
+        b.add("cli_view", ["view", "--world", "city:1", f"--port={v}", "--png", "o.png"])
+    # reproduce-paper
+    for v in INTS:
+        b.add("cli_paper", ["reproduce-paper", "--goals", "0,10", f"--repeats={v}"],
+              expect=_refused(v, "0", "-1", "100000000"),
+              timeout_s=60.0)
+    for v in ["", ";", "a,b", "0,10;39,39", "40,40", "-1,0", "1e300,1", "0,10,3", "9" * 5000]:
+        b.add("cli_paper", ["reproduce-paper", "--repeats", "1", f"--goals={v}"], timeout_s=60.0)
+
+
+def _json_file_variants(b: _Builder, kind: str, valid: Any) -> dict[str, Path]:
+    text = json.dumps(valid)
+    out = {
+        "ok": b.put(f"{kind}/ok.json", text),
+        "utf16": b.put(f"{kind}/utf16.json", text.encode("utf-16")),
+        "latin1": b.put(f"{kind}/latin1.json", (text[:-1] + ', "x\xe9"' + text[-1:]
+                                                if text.endswith(("]", "}")) else text
+                                                ).encode("latin-1")),
+        "deep": b.put(f"{kind}/deep.json", "[" * 100_000 + "]" * 100_000),
+        "digits": b.put(f"{kind}/digits.json", "[" + "1" * 5000 + "]"),
+        "empty": b.put(f"{kind}/empty.json", ""),
+        "garbage": b.put(f"{kind}/garbage.json", bytes(b.rng.randrange(256) for _ in range(999))),
+        "huge": b.sparse(f"{kind}/huge.json", text, 300 << 20),
+        "nan": b.put(f"{kind}/nan.json", text.replace("1.0", "NaN", 1)),
+        "inf": b.put(f"{kind}/inf.json", text.replace("1.0", "1e400", 1)),
+        "null": b.put(f"{kind}/null.json", "null"),
+        "string": b.put(f"{kind}/string.json", '"abc"'),
+        "wide": b.put(f"{kind}/wide.json", "[" + ",".join(["[]"] * 200_000) + "]"),
+    }
+    return out | _special_files(b, kind, ".json")
+
+
+def _special_files(b: _Builder, kind: str, suffix: str) -> dict[str, Path]:
+    """A FIFO, a link to /dev/zero and a folder, each named like a ``suffix`` file."""
+    d = b.files / kind / f"dir{suffix}"
+    d.mkdir(parents=True, exist_ok=True)
+    return {"fifo": _fifo(b.files / kind / f"fifo{suffix}"),
+            "devzero": _symlink(b.files / kind / f"devzero{suffix}", "/dev/zero"), "dir": d}
+
+
+def _routes_cases(b: _Builder) -> None:
+    wp = [[2.5, 2.5, 0.0], [2.5, 2.5, 55.0], [17.5, 17.5, 55.0], [17.5, 17.5, 0.0]]
+    files = _json_file_variants(b, "routes", _route(wp))
+    extra = {
+        "huge_coord": [_route([[1e300, 0, 0], [0, 0, 0]])],
+        "bad_shape": [_route([[1, 2], [3, 4]])], "missing": [{"status": "solved"}],
+        "status": [_route(wp, status="great")], "empty_list": [],
+        "wp_null": [_route(None)], "length_str": [_route(wp, length_m="long")],
+        "exp_big": [_route(wp, expansions=1e400)], "nested": [_route([[[1, 2, 3]]])],
+        "many_wp": [_route([[float(i % 20), 2.5, 55.0] for i in range(300_000)])],
+        "bools": [_route([[True, False, True], [1, 2, 3]])],
+        "strings": [_route([["1", "2", "3"], ["4", "5", "6"]])],
+        "margin_nan": [_route(wp, margin_m=float("nan"))],
+    }
+    for name, doc in extra.items():
+        files[name] = b.put(f"routes/{name}.json", json.dumps(doc))
+    files["jsonl_broken"] = b.put("routes/r.jsonl", json.dumps(_route(wp)) + "\n{broken\n")
+    files["jsonl_ok"] = b.put("routes/ok.jsonl", json.dumps(_route(wp)) + "\n")
+    bad_dir = b.files / "routes" / "baddir"
+    bad_dir.mkdir(parents=True, exist_ok=True)
+    (bad_dir / "route.json").write_text("{nope")
+    files["bad_dir"] = bad_dir
+    for p in files.values():
+        b.add("routes", ["view", "--routes", str(p), "--png", "out.png"], timeout_s=60.0)
+        if b.rng.random() < 0.5:
+            b.add("routes", ["view", "--routes", str(p), "--grid", str(b.maps_ok), "--html",
+                             "out.html"], timeout_s=60.0)
+
+
+def _flight_cases(b: _Builder) -> None:
+    variants: dict[str, str | bytes] = {
+        "ok": _flight_rows(), "utf16": _flight_rows().encode("utf-16"),
+        "latin1": ("# \xe9\n" + _flight_rows()).encode("latin-1"),
+        "binary": bytes(b.rng.randrange(256) for _ in range(2000)), "empty": "",
+        "header_only": FLIGHT_HEADER + "\n", "one_row": _flight_rows(1),
+        "backwards": FLIGHT_HEADER + "\n" + "\n".join(_flight_rows(3).splitlines()[:0:-1]),
+        "huge_values": _flight_rows(5, 1e300), "nan": _flight_rows().replace("300", "nan"),
+        "digits": _flight_rows().replace("300", "1" * 5000, 1),
+        "no_t": "x,y,z\n1,2,3\n4,5,6\n", "ragged": FLIGHT_HEADER + "\n1,2,3\n",
+        "words": FLIGHT_HEADER + "\n" + ",".join(["a"] * 18) + "\n",
+        "many_cols": ",".join(f"c{i}" for i in range(100_000)) + "\n",
+        "long_line": "t,x,y,z\n" + "1," * 1_000_000 + "\n",
+        "zero_quat": _flight_rows().replace(",1,0,0,0,", ",0,0,0,0,"),
+        "many_rows": FLIGHT_HEADER + "\n" + "\n".join(
+            f"{k * 0.01},{2 + k * 1e-4},2.5,55," + "0,0,0,1,0,0,0,0,0,0,300,300,300,300"
+            for k in range(100_000)) + "\n",
+        "semicolons": _flight_rows().replace(",", ";"),
+    }
+    files = {k: b.put(f"flight/{k}.csv", v) for k, v in variants.items()}
+    files["huge"] = b.sparse("flight/huge.csv", _flight_rows(), 600 << 20)
+    files["fifo"] = _fifo(b.files / "flight" / "fifo.csv")
+    files["devzero"] = _symlink(b.files / "flight" / "devzero.csv", "/dev/zero")
+    files["dir"] = b.files / "flight"
+    for name, p in files.items():
+        b.add("flight", ["view", "--flight", str(p), "--png", "out.png"], timeout_s=60.0)
+        if name in ("ok", "huge_values", "many_rows", "fifo", "utf16"):
+            b.add("flight", ["view", "--flight", str(p), "--grid", str(b.maps_ok), "--html",
+                             "out.html"], timeout_s=60.0)
+
+
+def _pairs_cases(b: _Builder) -> None:
+    files = _json_file_variants(b, "pairs", [[[2.5, 2.5, 0.0], [17.5, 17.5, 0.0]]])
+    text = {"csv_ok": "2.5,2.5,0,17.5,17.5,0\n", "csv_short": "1,2,3\n",
+            "csv_words": "a,b,c,d,e,f\n", "csv_huge": "1e300,0,0,0,0,0\n",
+            "csv_nan": "nan,0,0,0,0,0\n", "csv_many": "2.5,2.5,0,17.5,17.5,0\n" * 200_000,
+            "objects": json.dumps([{"start": [2.5, 2.5, 0]}]),
+            "objects_ok": json.dumps([{"start": [2.5, 2.5, 0], "goal": [17.5, 17.5, 0]}]),
+            "wrong_nesting": json.dumps([[1, 2, 3, 4, 5, 6]]),
+            "csv_latin1": "# \xe9\n2.5,2.5,0,17.5,17.5,0\n".encode("latin-1"),
+            "csv_utf16": "2.5,2.5,0,17.5,17.5,0\n".encode("utf-16")}
+    for k, v in text.items():
+        files[k] = b.put(f"pairs/{k}.txt", v)
+    for _name, p in files.items():
+        b.add("pairs", ["compare", "--world", str(b.maps_ok), "--planners", "astar3d",
+                        "--pairs-file", str(p), "--out", "cmp", "--no-figures",
+                        "--no-progress"], timeout_s=60.0)
+
+
+def _yaml_file_variants(b: _Builder, kind: str, good: str) -> dict[str, Path]:
+    v: dict[str, str | bytes] = {
+        "ok": good, "bomb": _BOMB_DEFS + "\n" + good + "x: " + BOMB_REF + "\n",
+        "deep": YAML_VALUES["deep"], "latin1": ("# \xe9\n" + good).encode("latin-1"),
+        "utf16": good.encode("utf-16"), "empty": "", "list": "- 1\n", "recursive": "&a [*a]\n",
+        "digits": good + f"zz: {'1' * 5000}\n",
+        "binary": bytes(b.rng.randrange(256) for _ in range(999)),
+        "pytag": "!!python/object/apply:os.system ['echo pwned']\n",
+    }
+    out = {k: b.put(f"{kind}/{k}.yaml", c) for k, c in v.items()}
+    out["huge"] = b.sparse(f"{kind}/huge.yaml", good, 10 << 20)
+    return out | _special_files(b, kind, ".yaml")
+
+
+def _vehicle_cases(b: _Builder) -> None:
+    good = b.vehicle_ok.read_text()
+    files = _yaml_file_variants(b, "vehicle", good)
+    for key, vals in {"mass_kg": ["1e300", ".nan", "-1", "abc", "1e-310", "[1]", "1" * 5000],
+                      "arm_length_m": ["1e300", "0", ".inf"],
+                      "rotor_speed_max_rad_s": ["1e300", "1e-300"]}.items():
+        for i, val in enumerate(vals):
+            lines = [f"{key}: {val}" if ln.startswith(f"{key}:") else ln
+                     for ln in good.splitlines()]
+            files[f"{key}_{i}"] = b.put(f"vehicle/{key}_{i}.yaml", "\n".join(lines) + "\n")
+    for _name, p in files.items():
+        b.add("vehicle", ["simulate", "--world", str(b.maps_ok), "--start", S_OK, "--goal",
+                          G_OK, "--vehicle", str(p)], expect=(0, 1, 2), timeout_s=60.0)
+
+
+def _regulation_cases(b: _Builder) -> None:
+    from utm_toolkit.geometry.regulations import _builtin  # noqa: F401
+
+    src = Path(__file__).resolve().parents[2] / "utm_toolkit" / "data" / "regulations.yaml"
+    good = src.read_text(encoding="utf-8")
+    files = _yaml_file_variants(b, "regulation", good)
+    files["json_deep"] = b.put("regulation/deep.json", "[" * 100_000 + "]" * 100_000)
+    files["json_digits"] = b.put("regulation/digits.json",
+                                 '{"profiles": {"a": {"rules": [{"element": "x", "kinds": '
+                                 '["building"], "distance": {"value": ' + "1" * 5000
+                                 + ', "unit": "m"}}]}}}')
+    files["json_huge_value"] = b.put("regulation/hugev.json",
+                                     '{"profiles": {"a": {"rules": [{"element": "x", "kinds": '
+                                     '["building"], "distance": {"value": 1e300, "unit": '
+                                     '"m"}}]}}}')
+    for _name, p in files.items():
+        b.add("regulation", ["regulations", str(p)])
+        b.add("regulation", ["plan", "--world", str(b.sdf_ok), "--start", S_SDF, "--goal",
+                             G_SDF, "--regulation", str(p), "--time-budget", "2"],
+              timeout_s=60.0)
+
+
+def _output_cases(b: _Builder) -> None:
+    a_file = b.put("out_existing_file", "x")
+    a_dir = b.files / "out_existing_dir"
+    a_dir.mkdir(exist_ok=True)
+    # (path, whether a writer of files should get a suffix appended)
+    paths = {"ok": ("o1", True), "file_as_dir": (str(a_file), False),
+             "dir_as_file": (str(a_dir), False), "devfull": ("/dev/full", False),
+             "devnull": ("/dev/null", False), "sys": ("/sys/utm-out/x", True),
+             "proc": ("/proc/utm-out/x", True), "empty": ("", False),
+             "negnum": ("-2147483649", True), "longname": ("n" * 300, True),
+             "spaces": ("  ", False), "missing_parent": ("no/such/parent/x", True),
+             "dot": (".", False), "fifo": (str(_fifo(b.files / "out_fifo")), False)}
+    maps = str(b.maps_ok)
+    writers: dict[str, tuple[Callable[[str], list[str]], str]] = {
+        "simulate": (lambda p: ["simulate", "--world", maps, "--start", S_OK, "--goal", G_OK,
+                                "--out", p], ""),
+        "raster": (lambda p: ["world", "raster", "city:1", "--resolution", "2", "--out", p],
+                   ""),
+        "png": (lambda p: ["view", "--world", "city:1", "--png", p], ".png"),
+        "html": (lambda p: ["view", "--grid", maps, "--html", p], ".html"),
+        "paper": (lambda p: ["reproduce-paper", "--goals", "0,10", "--repeats", "1",
+                             "--figures", p], ""),
+        "compare": (lambda p: ["compare", "--world", maps, "--planners", "astar3d",
+                               "--pairs", "2", "--no-progress", "--out", p], ""),
+    }
+    for wname, (make, suffix) in writers.items():
+        folder = not suffix
+        for pname, (p, add_suffix) in paths.items():
+            ok = pname in ("ok", "negnum", "missing_parent" if folder else "file_as_dir") or (
+                folder and pname in ("dir_as_file", "dot"))
+            post = "ompl_db" if (wname, pname) == ("compare", "negnum") else "no_tmp"
+            b.add("output", make(p + suffix if add_suffix else p),
+                  expect=(0, 2) if ok else (2,), timeout_s=90.0, post=post)
+        for fsize in (3000, 200_000):  # writes past fsize bytes fail, as on a full disk
+            b.add("output", make(f"fault{suffix}"), expect=(2,) if fsize < 10_000 else (0, 2),
+                  timeout_s=90.0, fsize=fsize, post="fault")
+
+
+def _signal_cases(b: _Builder) -> None:
+    maps = str(b.maps_ok)
+    long_cmds: dict[str, tuple[list[str], dict[str, Any]]] = {
+        "compare": (["compare", "--world", "city:1", "--planners", "astar3d,astar2d",
+                     "--pairs", "40", "--runs", "50", "--out", "cmp", "--no-progress"],
+                    {"when_lines": ["cmp/routes.jsonl", 3], "max_delay_s": 6.0}),
+        "compare_ompl": (["compare", "--world", "city:1", "--planners", "rrtconnect,aorrtc",
+                          "--pairs", "20", "--runs", "5", "--time-budget", "0.5", "--out",
+                          "cmp", "--no-progress"],
+                         {"when_lines": ["cmp/routes.jsonl", 2], "max_delay_s": 8.0}),
+        "simulate": (["simulate", "--start", "-97.5,97.5,0", "--goal", "-47.5,97.5,0",
+                      "--dt", "0.002", "--out", "sim"], {"delay_s": 2.0}),
+        "serve": (["view", "--world", "city:1"], {"delay_s": 3.0}),
+        "aorrtc": (["plan", "--world", "city:1", "--planner", "aorrtc", "--start",
+                    "-96,-96,0", "--goal", "96,96,0", "--time-budget", "20"],
+                   {"delay_s": 3.0}),
+        "paper": (["reproduce-paper", "--repeats", "3", "--figures", "figs"],
+                  {"delay_s": 2.0}),
+        "raster": (["world", "raster", "city:1:2000", "--resolution", "0.5", "--out", "r"],
+                   {"delay_s": 1.5}),
+        "plan_maps": (["plan", "--world", maps, "--start", S_OK, "--goal", G_OK, "--planner",
+                       "rrtstar", "--time-budget", "20"], {"delay_s": 2.0}),
+    }
+    for _name, (argv, trig) in long_cmds.items():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            b.add("signal", argv, expect=(0, 128 + signum), timeout_s=60.0,
+                  signal=dict(trig, signum=int(signum)), post="signal")
+
+
+GROUPS: tuple[Callable[[_Builder], None], ...] = (
+    _map_yaml_cases, _map_file_cases, _levels_cases, _pgm_cases, _npy_cases, _sdf_cases,
+    _city_cases, _cli_cases, _routes_cases, _flight_cases, _pairs_cases, _vehicle_cases,
+    _regulation_cases, _output_cases, _signal_cases,
+)
+
+
+def build(root: str | os.PathLike[str], seed: int = 0) -> list[Case]:
+    """Write the corpus's input files under ``root`` and return every case (each with its
+    own working folder ``cwd`` and ``scratch`` folder under ``root/cases``)."""
+    b = _Builder(Path(root), seed)
+    for group in GROUPS:
+        group(b)
+    for c in b.cases:
+        c["cwd"] = str(b.root / "cases" / c["id"] / "cwd")
+        c["scratch"] = str(b.root / "cases" / c["id"])
+        os.makedirs(c["cwd"], exist_ok=True)
+    return b.cases
+
+
+def subset(cases: list[Case], every: int = 4, seed: int = 0) -> list[Case]:
+    """A deterministic sample: about one case in ``every`` of each group (at least one per
+    group, every signal case's SIGTERM variant)."""
+    rng = random.Random(seed)
+    by_group: dict[str, list[Case]] = {}
+    for c in cases:
+        by_group.setdefault(c["group"], []).append(c)
+    out: list[Case] = []
+    for group, cs in by_group.items():
+        if group == "signal":
+            out += [c for c in cs if c["signal"]["signum"] == int(signal.SIGTERM)]
+            continue
+        k = max(1, len(cs) // every)
+        out += rng.sample(cs, k)
+    return sorted(out, key=lambda c: c["id"])
