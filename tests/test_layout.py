@@ -22,13 +22,13 @@ ROOT = Path(utm_toolkit.__file__).parent
 #: ``<root>`` is the package ``__init__`` (its version and lazy export table).
 #: ``io`` (the input/output layer) sits just above the errors: every part reads through it.
 RANKS = {
-    "errors": 0, "_version": 0,
-    "io": 1,
+    "errors": 0, "_version": 0, "_plugins": 0, "_lazy": 0,
+    "io": 1, "options": 1,
     "<root>": 2, "geometry": 2, "dynamics": 2,
     "planners": 3, "control": 3,
     "sim": 4,
     "viz": 5, "compare": 5,
-    "paper": 6,
+    "paper": 6, "traffic": 6,
     "cli": 7,
     "demo": 8,
 }
@@ -169,4 +169,4 @@ def test_console_script_and_module_entry() -> None:
         assert r.returncode == 0, r.stderr
         listed = re.findall(r"^    (\S+)", r.stdout, flags=re.M)
         assert listed == ["plan", "planners", "reproduce-paper", "world", "regulations",
-                          "compare", "simulate", "view"], cmd
+                          "compare", "simulate", "view", "traffic"], cmd

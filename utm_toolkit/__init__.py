@@ -5,9 +5,7 @@ The public API, re-exported lazily so ``import utm_toolkit`` stays fast.
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import Any
-
+from ._lazy import lazy_exports
 from ._version import __version__ as __version__  # re-exported
 
 _EXPORTS = {
@@ -36,6 +34,14 @@ _EXPORTS = {
     "world_from_grid": "geometry.world",
     "rasterize": "geometry.raster",
     "generate_city": "geometry.loaders.city",
+    "city_path": "geometry.loaders.osm",
+    "Georef": "geometry.georef",
+    "WorldSummary": "geometry.world",
+    "LoadReport": "geometry.world",
+    "write_sdf": "geometry.export",
+    "write_glb": "geometry.export",
+    "write_world_geojson": "geometry.export",
+    "route_geojson": "geometry.export",
     "margin_for": "geometry.regulations",
     "get_profile": "geometry.regulations",
     "list_profiles": "geometry.regulations",
@@ -55,21 +61,12 @@ _EXPORTS = {
     "compare": "compare",
     "Scenario": "compare",
     "random_pairs": "compare",
+    "plan_traffic": "traffic.core",
+    "TrafficResult": "traffic.core",
+    "fly_traffic": "traffic.fly",
 }
 
 
-def __getattr__(name: str) -> Any:
-    target = _EXPORTS.get(name)
-    if target is None:
-        raise AttributeError(f"module 'utm_toolkit' has no attribute {name!r}")
-    mod, _, attr = target.partition(":")
-    value = getattr(import_module(f".{mod}", __name__), attr or name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(list(globals()) + list(_EXPORTS))
-
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
 
 __all__ = sorted(_EXPORTS)

@@ -16,35 +16,19 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
-from playwright.sync_api import Page, Playwright, sync_playwright
+from playwright.sync_api import Page
 
+from tests.browser import WAIT_MS
 from utm_toolkit.viz import ViewerServer, build_scene, export_html
 
 from .conftest import write_flight_csv
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-#: Closed network, software WebGL, no call-home; only loopback resolves.
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    # WebGL without a GPU: SwiftShader, which recent Chromium enables only on request.
-    "--enable-unsafe-swiftshader",
-    "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
-]
-WAIT_MS = 60_000
 
 TREE_JS = """(() => {
   const out = [];
@@ -63,28 +47,6 @@ SET_VISIBLE_JS = ("(() => {{ viewer.scene_tree.find([{node!r}]).object.visible =
 OVERLAYS = ("routes", "flight", "drone", "markers")
 HIDE_JS = ("(() => {{ const n = viewer.scene_tree.children[{node!r}]; if (n) {{"
            " n.object.visible = {vis}; viewer.set_dirty(); }} return !!n; }})()")
-
-
-@pytest.fixture(scope="module")
-def playwright() -> Iterator[Playwright]:
-    if not os.access(CHROMIUM, os.X_OK):
-        pytest.fail(f"{CHROMIUM} is missing; run `bash scripts/install-system-deps.sh` as root")
-    with sync_playwright() as pw:
-        yield pw
-
-
-@pytest.fixture
-def page(playwright: Playwright, tmp_path: Path) -> Iterator[Page]:
-    """One page of a fresh Chromium with its own new profile directory."""
-    ctx = playwright.chromium.launch_persistent_context(
-        tmp_path / "profile", executable_path=CHROMIUM, args=CHROMIUM_FLAGS, headless=True,
-        viewport={"width": 1024, "height": 768},
-    )
-    try:
-        ctx.set_default_timeout(WAIT_MS)
-        yield ctx.pages[0] if ctx.pages else ctx.new_page()
-    finally:
-        ctx.close()
 
 
 def _wait_for(page: Page, expression: str) -> None:

@@ -88,19 +88,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     spec = {"world": source.name, "pairs": [list(map(list, p)) for p in pairs],
             "planners": [[c.name, dict(c.options)] for c in configs], "runs": runs,
             "seed": args.seed, "margin_m": margin, "regulation": args.regulation,
-            "time_budget_s": args.time_budget, "airspace": str(airspace)}
+            "time_budget_s": args.time_budget, "airspace": str(airspace),
+            "smooth": bool(args.smooth)}
     with folder:
         done = folder.start(spec, total)
         try:
             result = compare(scenarios, specs, runs=runs, seed=args.seed,
-                             progress=not args.no_progress, done=done, on_run=folder.record)
+                             progress=not args.no_progress, smooth=args.smooth, done=done,
+                             on_run=folder.record)
         except (KeyboardInterrupt, Terminated) as exc:
             exc.add_note(f"{folder.n_done} of {total} runs kept in "
                          f"{folder.path / 'routes.jsonl'}; the folder is marked incomplete "
                          "(--resume continues it)")
             raise
         written = folder.finish(result, figures=not args.no_figures)
-    print(f"airspace {airspace}")
+    print(f"airspace {airspace}" + ("" if args.smooth else ", routes as planned (--no-smooth)"))
     print(format_summary(result.summary()))
     print(f"wrote {args.out}/: results.csv results.parquet routes.jsonl summary.csv wilcoxon.csv"
           + (" figures/" if not args.no_figures else "") + " ompl/"

@@ -78,7 +78,7 @@ def _clear_stale(out: Path, keep_figures: bool, keep_ompl: bool, logs: list[Path
     """Remove what an earlier comparison left and this one does not rewrite (figures when
     none are drawn, logs of other scenarios, a database that could not be rebuilt), so a
     folder never mixes two runs."""
-    from .folder import DATABASE
+    from .manifest import DATABASE
 
     if not keep_figures and (out / "figures").is_dir():
         shutil.rmtree(out / "figures", ignore_errors=True)
@@ -106,7 +106,7 @@ def save(result: ComparisonResult, out_dir: str | os.PathLike[str], *, figures: 
         The folder or a file cannot be written (read-only, full disk, not a folder); the
         manifest then still says incomplete.
     """
-    from .folder import DATABASE, mark_complete
+    from .manifest import DATABASE, mark_complete
 
     out = check_output_dir(out_dir, "comparison folder")
     written: dict[str, Any] = {

@@ -24,7 +24,6 @@ A new comparison refuses a folder holding another one unless given ``--overwrite
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
 import json
 import os
 import shutil
@@ -34,45 +33,21 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, Literal
 
 from ..errors import OutputError
-from ..io.inputs import parse_json, read_text, shown
+from ..io.inputs import read_text, shown
 from ..io.outputs import TMP_MARK, atomic_write, check_output_dir, remove_temp_files
+from .manifest import FORMAT, MANIFEST, OWNED, RUN_LOG, now, read_manifest
 
 if TYPE_CHECKING:  # pragma: no cover
     from .results import ComparisonResult
 
-FORMAT = "utm-compare/1"
-MANIFEST = "manifest.json"
-RUN_LOG = "routes.jsonl"
-DATABASE = "benchmark.db"
-#: What a comparison writes in its folder (all that ``--overwrite`` removes).
-OWNED = (MANIFEST, RUN_LOG, "results.csv", "results.parquet", "summary.csv", "wilcoxon.csv",
-         DATABASE, "figures", "ompl")
+__all__ = ["FORMAT", "MANIFEST", "OWNED", "RUN_LOG", "RunFolder", "read_manifest",
+           "read_run_log"]
+
 #: The run log is synced to disk at least this often (s); every line is flushed at once,
 #: which is what survives SIGKILL (fsync is for power loss).
 SYNC_EVERY_S = 2.0
 
 Key = tuple[str, str, int]
-
-
-def _now() -> str:
-    return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
-
-
-def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any] | None:
-    """The folder's manifest, or None without one.
-
-    Raises
-    ------
-    OutputError
-        A manifest that is not a comparison's.
-    """
-    p = Path(folder) / MANIFEST
-    if not p.exists():
-        return None
-    doc = parse_json(read_text(p, "comparison manifest"), str(p))
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise OutputError(f"{p}: not a comparison manifest (expected format {FORMAT})")
-    return doc
 
 
 def read_run_log(folder: str | os.PathLike[str]) -> dict[Key, dict[str, Any]]:
@@ -101,20 +76,6 @@ def read_run_log(folder: str | os.PathLike[str]) -> dict[Key, dict[str, Any]]:
             raise OutputError(f"{p} line {n}: not a run of a comparison") from None
         out[key] = obj
     return out
-
-
-def mark_complete(folder: Path, result: ComparisonResult, written: Mapping[str, Any]) -> None:
-    """Rewrite the manifest with ``"complete": true`` (the last file a comparison writes)."""
-    doc = read_manifest(folder) or {"format": FORMAT, "created": _now(), "spec": None}
-    doc.update(complete=True, finished=_now(), runs_done=len(result.rows),
-               runs_total=len(result.rows),
-               files=sorted(e.name for e in os.scandir(folder)
-                            if e.name in OWNED and e.name != MANIFEST)
-               + [MANIFEST])
-    if "ompl_db_error" in written:
-        doc["ompl_db_error"] = str(written["ompl_db_error"])
-    atomic_write(folder / MANIFEST, json.dumps(doc, indent=1, allow_nan=False) + "\n",
-                 "comparison manifest")
 
 
 def _entries(folder: Path) -> list[str]:
@@ -195,7 +156,7 @@ class RunFolder:
         """
         spec = json.loads(json.dumps(dict(spec), allow_nan=False, default=str))
         done: dict[Key, dict[str, Any]] = {}
-        created = _now()
+        created = now()
         if self.mode == "resume":
             old = self.manifest.get("spec") or {}
             for k in sorted(set(old) | set(spec)):
@@ -220,7 +181,7 @@ class RunFolder:
 
     def _write_manifest(self, **extra: Any) -> None:
         doc = {"format": FORMAT, "complete": False, "created": self._created,
-               "updated": _now(), "spec": self._spec, "runs_done": self.n_done,
+               "updated": now(), "spec": self._spec, "runs_done": self.n_done,
                "runs_total": self.n_total, **extra}
         atomic_write(self.path / MANIFEST, json.dumps(doc, indent=1, allow_nan=False) + "\n",
                      "comparison manifest")

@@ -96,7 +96,7 @@ RunLines = Mapping[tuple[str, str, int], Mapping[str, Any]]
 
 def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs: int = 1,
             seed: int = 0, progress: bool = False, warmup: bool = True,
-            on_error: Literal["record", "raise"] = "record", *,
+            on_error: Literal["record", "raise"] = "record", smooth: bool = True, *,
             done: RunLines | None = None,
             on_run: Callable[[dict[str, Any]], None] | None = None) -> ComparisonResult:
     """Run every planner configuration ``runs`` times on every scenario.
@@ -124,6 +124,9 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
         dropped), so JIT compilation and grid preparation do not land in the first run.
     on_error
         ``"record"`` (default) or ``"raise"``: what a planner's exception does.
+    smooth
+        Shorten every solved route the same way (:func:`utm_toolkit.planners.run.finish`)
+        before it is certified; the planners' own routes with False.
     done
         Runs already finished (a resumed comparison): their lines, by ``(scenario, config,
         run)``; those runs are not planned again and their rows are read from the lines.
@@ -136,7 +139,7 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
     InputError / UnknownNameError
         Bad planners, options, runs or scenario names (before anything runs).
     """
-    from ..planners.run import certify_result
+    from ..planners.run import finish
 
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InputError(f"runs {runs!r} must be an integer >= 1")
@@ -206,7 +209,7 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
                             "airspace": air_text}
                     t0 = time.perf_counter()
                     try:
-                        res = certify_result(instances[cfg.label].plan(problem), problem)
+                        res = finish(instances[cfg.label].plan(problem), problem, smooth)
                     except Exception as exc:  # a planner's failure is data, not a crash
                         intr = interruption(exc)
                         if intr is not None:  # a signal that native code wrapped

@@ -1,7 +1,8 @@
 """Exact squared Euclidean distance transform (Felzenszwalb & Huttenlocher 2012), in numba.
 
 ``sq_edt(feature)`` gives, for every pixel, the squared distance (pixel units) to the nearest
-True pixel of ``feature``; separable, O(N), exact.
+True pixel of ``feature``; ``sq_edt_weighted(w)`` the lower envelope ``min_q |p - q|^2 +
+w[q]`` (``w >= 1e20``: no source). Separable, O(N), exact.
 """
 
 from __future__ import annotations
@@ -59,6 +60,18 @@ def sq_edt(feature: np.ndarray) -> np.ndarray:
     """Squared distance (pixels^2) to the nearest True pixel; ``>= 1e20`` where there is
     none in the whole image."""
     ny, nx = feature.shape
+    w = np.empty((ny, nx), np.float64)
+    for y in range(ny):
+        for x in range(nx):
+            w[y, x] = 0.0 if feature[y, x] else _BIG
+    return sq_edt_weighted(w)
+
+
+@njit(cache=True)
+def sq_edt_weighted(w: np.ndarray) -> np.ndarray:
+    """``min_q (|p - q|^2 + w[q])`` (pixel units) for every pixel ``p``; ``w[q] >= 1e20``
+    marks pixels that are no source. With ``w`` = 0 on a feature it is :func:`sq_edt`."""
+    ny, nx = w.shape
     out = np.empty((ny, nx), np.float64)
     n = max(ny, nx)
     f = np.empty(n, np.float64)
@@ -67,7 +80,7 @@ def sq_edt(feature: np.ndarray) -> np.ndarray:
     z = np.empty(n + 1, np.float64)
     for x in range(nx):
         for y in range(ny):
-            f[y] = 0.0 if feature[y, x] else _BIG
+            f[y] = w[y, x]
         _edt_1d(f, ny, d, v, z)
         for y in range(ny):
             out[y, x] = d[y]

@@ -11,7 +11,12 @@ Built-in loaders, tried in this order (the first whose ``matches`` is true loads
 - ``city``: ``city:SEED[:SIZE_M]``, a generated city (:mod:`.city`);
 - ``sdf``: a Gazebo ``.world``/``.sdf`` file (:mod:`.sdf`);
 - ``occupancy``: a map_server maps directory, a map ``.yaml``/``.pgm``, a ``.npy`` stack
-  (:mod:`.occupancy`).
+  (:mod:`.occupancy`);
+- ``osm``: an OpenStreetMap ``.osm.pbf``/``.osm`` file, or the name of a city shipped with
+  the package (``helsinki``) (:mod:`.osm`);
+- ``geojson``: a GeoJSON file of footprints (:mod:`.geojson`);
+- ``geoparquet``: a GeoParquet file in the Overture Maps buildings schema
+  (:mod:`.geoparquet`).
 
 Other loaders come after them: registered in-process with ``registry.register(loader)``,
 or from another installed package through the entry-point group ``utm_toolkit.world_loaders``
@@ -23,7 +28,6 @@ to write one; ``_template.py`` is a complete example to copy.
 
 from __future__ import annotations
 
-import importlib.metadata as md
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
@@ -39,7 +43,8 @@ if TYPE_CHECKING:  # pragma: no cover
 #: The entry-point group other packages register loaders in.
 GROUP = "utm_toolkit.world_loaders"
 #: The built-in loaders (``module:class`` in this package), in matching order.
-BUILTINS = ("city:CityLoader", "sdf:SdfLoader", "occupancy:OccupancyLoader")
+BUILTINS = ("city:CityLoader", "sdf:SdfLoader", "occupancy:OccupancyLoader", "osm:OsmLoader",
+            "geojson:GeoJsonLoader", "geoparquet:GeoParquetLoader")
 
 
 @dataclass(frozen=True)
@@ -54,12 +59,24 @@ class LoadOptions:
         ``(x, y)``: world position (m) of cell (0, 0)'s lower-left corner, for such grids (a
         map_server ``(x, y, yaw)`` is accepted; the loader checks it).
     levels
-        Level altitudes (m): ``"55:115:10"``, ``"55,65"`` or a sequence, for such grids.
+        Level altitudes (m): ``"55:115:10"``, ``"55,65"`` or a sequence, for such grids and
+        for geodata worlds (default: the paper's 55..115 m).
+    bbox
+        ``(lon_min, lat_min, lon_max, lat_max)`` (WGS84 degrees, or that text): geodata
+        sources are clipped to it, and it sets the world's bounds and origin.
+    level_height_m
+        Storey height (m) for ``building:levels`` (default 3 m, see
+        :mod:`._tags`).
+    default_height_m
+        Height (m) of buildings without a height or levels tag (default 20 m).
     """
 
     resolution_m: float | None = None
     origin: tuple[float, ...] | None = None
     levels: str | tuple[float, ...] | None = None
+    bbox: str | tuple[float, float, float, float] | None = None
+    level_height_m: float | None = None
+    default_height_m: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,27 +188,30 @@ class LoaderRegistry:
             self._load_entry_points(self._group)
 
     def _load_entry_points(self, group: str) -> None:
-        eps = sorted(md.entry_points(group=group),
-                     key=lambda e: (e.dist.name if e.dist else "", e.name))
-        for ep in eps:
-            dist = ep.dist.name if ep.dist else "?"
-            label = f"{ep.name} = {ep.value}"
+        from ..._plugins import entry_points
+
+        for ep in entry_points(group):
+            if ep.error is not None:
+                self._problems.append(LoaderProblem(ep.label, ep.distribution, ep.error))
+                continue
             try:
-                obj = ep.load()
                 # An entry point names a loader class (made with no arguments) or an instance.
-                loader = obj() if isinstance(obj, type) else obj
+                loader = ep.obj() if isinstance(ep.obj, type) else ep.obj
             except Exception as exc:  # a plugin's failure must not break the others
                 self._problems.append(LoaderProblem(
-                    label, dist, f"import failed: {type(exc).__name__}: {exc}"))
+                    ep.label, ep.distribution, f"construction failed: {type(exc).__name__}: "
+                    f"{exc}"))
                 continue
             issue = _loader_issue(loader)
             if issue is not None:
-                self._problems.append(LoaderProblem(label, dist, f"not a world loader ({issue})"))
+                self._problems.append(LoaderProblem(ep.label, ep.distribution,
+                                                    f"not a world loader ({issue})"))
                 continue
             try:
-                self._add(LoaderEntry(loader, dist), replace=False)
+                self._add(LoaderEntry(loader, ep.distribution), replace=False)
             except InputError as exc:
-                self._problems.append(LoaderProblem(label, dist, f"{exc}; skipped"))
+                self._problems.append(LoaderProblem(ep.label, ep.distribution,
+                                                    f"{exc}; skipped"))
 
     def _add(self, entry: LoaderEntry, replace: bool) -> None:
         name = entry.loader.name
