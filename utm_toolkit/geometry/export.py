@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..io.outputs import atomic_write, check_output_dir, check_output_file
 from .building import Building, polygons_of, rpy_from_matrix
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -51,13 +52,10 @@ def _need_georef(world: World, what: str) -> Georef:
 
 
 def _write_text(path: str | os.PathLike[str], text: str, what: str) -> Path:
-    p = Path(path)
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{p}: cannot write {what} ({exc.strerror or exc})") from None
-    return p
+    """``text`` to ``path`` through a temporary file (a failed write leaves nothing); its
+    folder is created when missing. OutputError (one line) when it cannot be written."""
+    check_output_file(path, what, create_parent=True)
+    return atomic_write(path, text, what)
 
 
 # ============================================================================ GeoJSON
@@ -228,8 +226,10 @@ def world_sdf(world: World, mesh_dir: str | os.PathLike[str] | None = None,
                 if mesh_dir is None:
                     raise InputError(f"building {b.name!r} is a mesh; an SDF export needs a "
                                      "directory for its STL file")
-                Path(mesh_dir).mkdir(parents=True, exist_ok=True)
-                b.mesh.export(str(Path(mesh_dir) / f"{name}.stl"))
+                check_output_dir(mesh_dir, "SDF mesh folder")
+                stl = b.mesh.export(file_type="stl")  # binary STL: bytes
+                assert isinstance(stl, bytes)
+                atomic_write(Path(mesh_dir) / f"{name}.stl", stl, "SDF mesh file")
                 mesh_file = f"{mesh_prefix}{name}.stl"
             link = _sub(m, "link")
             link.set("name", "link")
@@ -281,10 +281,5 @@ def write_glb(path: str | os.PathLike[str], world: World) -> Path:
         scene.add_geometry(b.mesh.copy(), node_name=_node(b.name), geom_name=_node(b.name))
     z_up_to_y_up = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], float)
     scene.apply_transform(z_up_to_y_up)
-    p = Path(path)
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_bytes(scene.export(file_type="glb"))
-    except OSError as exc:
-        raise InputError(f"{p}: cannot write the GLB scene ({exc.strerror or exc})") from None
-    return p
+    check_output_file(path, "the GLB scene", create_parent=True)
+    return atomic_write(path, scene.export(file_type="glb"), "the GLB scene")

@@ -38,6 +38,11 @@ MAX_BYTES: dict[str, int] = {
     "flight file": 512 * MB,
     "pairs file": 64 * MB,
     "goals file": 1 * MB,
+    "demand file": 256 * MB,      # utm traffic --demand CSV
+    # geodata (geometry/loaders/_input.py): a file this large already needs many GB to load
+    "OpenStreetMap file": 2 * GB,
+    "GeoJSON file": 1 * GB,
+    "GeoParquet file": 2 * GB,
 }
 DEFAULT_MAX_BYTES = 64 * MB
 

@@ -51,6 +51,8 @@ MAX_SEED = 2**32 - 1
 MAX_RUNS = 1_000_000
 #: Most start/goal pairs of one comparison (drawn or read from a file).
 MAX_PAIRS = 100_000
+#: Most flights of one traffic demand (generated or read from a file).
+MAX_FLIGHTS = 100_000
 
 # ---------------------------------------------------------------------------- simulation
 #: Smallest control period (s) of the flight simulator (a 1 kHz loop).

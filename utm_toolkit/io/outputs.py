@@ -34,10 +34,12 @@ def _name(path: str) -> str:
     return path if len(path) <= 200 else shown(path, 200)
 
 
-def check_output_file(path: str | os.PathLike[str], what: str) -> Path:
+def check_output_file(path: str | os.PathLike[str], what: str,
+                      create_parent: bool = False) -> Path:
     """Check that ``path`` can be written as a file: a non-empty name, not a folder, not
-    an existing special file (a device like ``/dev/full``, a FIFO), in an existing writable
-    folder. Returns the path. Call it before the work whose result goes there.
+    an existing special file (a device like ``/dev/full``, a FIFO), in an existing (or with
+    ``create_parent``, created) writable folder. Returns the path. Call it before the work
+    whose result goes there.
 
     Raises
     ------
@@ -63,6 +65,8 @@ def check_output_file(path: str | os.PathLike[str], what: str) -> Path:
             raise OutputError(f"{what} {_name(p)}: is {_kind_of_mode(st.st_mode)}; expected "
                               "a regular file to write")
     parent = P.parent if str(P.parent) else Path(".")
+    if create_parent and not parent.exists():
+        check_output_dir(parent, f"{what} folder")
     if not parent.is_dir():
         raise OutputError(f"{what} {_name(p)}: folder {_name(str(parent))} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):

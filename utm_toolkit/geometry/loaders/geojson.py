@@ -13,10 +13,10 @@ an exported world loads back the same.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from ...errors import WorldError
+from ...io.inputs import decode_text, parse_json
 from . import LoadOptions, Source
 from ._geo import RawFeature, build_world
 from ._input import read_input
@@ -51,14 +51,9 @@ def load_geojson(src: str, options: LoadOptions | None = None) -> Any:
         Unreadable or malformed JSON, not GeoJSON, a non-WGS84 ``crs``, no polygon
         features, a ``--bbox`` that misses the data; the message names the file.
     """
-    raw = read_input(src, "a GeoJSON file")
-    try:
-        doc = json.loads(raw)
-    except UnicodeDecodeError:
-        raise WorldError(f"{src}: not a text file (expected GeoJSON)") from None
-    except json.JSONDecodeError as exc:
-        raise WorldError(f"{src}: not valid JSON (line {exc.lineno} column {exc.colno}: "
-                         f"{exc.msg})") from None
+    raw = read_input(src, "a GeoJSON file", "GeoJSON file")
+    # GeoJSON is UTF-8 (RFC 7946); nesting is bounded (a polygon's coordinates are 4 deep).
+    doc = parse_json(decode_text(raw, src, error=WorldError), src, error=WorldError)
     counters = Counters()
     features = _features(doc, src, counters)
     if not any(f.geom.geom_type in ("Polygon", "MultiPolygon") for f in features):

@@ -88,7 +88,7 @@ def load_geoparquet(src: str, options: LoadOptions | None = None) -> Any:
     import pyarrow.parquet as pq
     import shapely
 
-    raw = read_input(src, "a GeoParquet file")
+    raw = read_input(src, "a GeoParquet file", "GeoParquet file")
     try:
         table = pq.read_table(pa.BufferReader(raw))
     except (pa.ArrowException, OSError, ValueError) as exc:
@@ -100,7 +100,8 @@ def load_geoparquet(src: str, options: LoadOptions | None = None) -> Any:
     ok = [i for i, g in enumerate(wkb) if isinstance(g, bytes | bytearray)]
     counters.bump(counters.repairs, "features_without_geometry", len(wkb) - len(ok))
     try:
-        geoms = shapely.from_wkb([bytes(wkb[i]) for i in ok], on_invalid="warn")
+        # invalid WKB becomes None (counted below), without a warning line of its own
+        geoms = shapely.from_wkb([bytes(wkb[i]) for i in ok], on_invalid="ignore")
     except Exception as exc:  # GEOS parse errors
         raise WorldError(f"{src}: column {col!r} is not WKB ({exc})") from None
     cols = {c: table.column(c).to_pylist() for c in table.column_names if c != col}

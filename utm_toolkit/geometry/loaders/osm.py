@@ -90,7 +90,7 @@ def load_osm(src: str, options: LoadOptions | None = None) -> Any:
     options = options or LoadOptions()
     path = str(city_path(src)) if src.strip().lower() in CITIES else src
     fmt = _format(path) or "pbf"
-    data = read_input(path, "an OpenStreetMap .osm.pbf/.osm file")
+    data = read_input(path, "an OpenStreetMap .osm.pbf/.osm file", "OpenStreetMap file")
     counters = Counters()
     try:
         features = _read(data, fmt, counters)
