@@ -9,7 +9,8 @@ makes writes fail like a full disk), a signal to send and a check of the files i
 Groups (``case["group"]``): ``map_yaml``, ``map_file``, ``levels``, ``pgm``, ``npy``,
 ``npy_sidecar``, ``npy_options``, ``sdf``, ``city``, ``cli_plan``, ``cli_simulate``,
 ``cli_compare``, ``cli_raster``, ``cli_view``, ``cli_paper``, ``routes``, ``flight``,
-``pairs``, ``vehicle``, ``regulation``, ``output``, ``signal``.
+``pairs``, ``vehicle``, ``regulation``, ``output``, ``signal``, ``geodata`` (OpenStreetMap,
+GeoJSON, GeoParquet), ``export`` (world export, plan --geojson), ``traffic``.
 """
 
 from __future__ import annotations
@@ -824,11 +825,175 @@ def _signal_cases(b: _Builder) -> None:
             b.add("signal", argv, expect=(0, 128 + signum), timeout_s=60.0,
                   signal=dict(trig, signum=int(signum)), post="signal")
 
+def _lonlat_ring(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
+    """A rectangle near (60 N, 25 E), metres -> degrees (1e-5 deg ~ 1 m)."""
+    pts = [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]
+    return [[25.0 + x * 1.8e-5, 60.0 + y * 0.9e-5] for x, y in pts]
+
+
+def _feature(props: dict[str, Any], ring: Any) -> dict[str, Any]:
+    return {"type": "Feature", "properties": props,
+            "geometry": {"type": "Polygon", "coordinates": [ring]}}
+
+
+def _osm_xml(tags: str, lat: str = "60.0", lon: str = "25.0") -> str:
+    nodes = "".join(f'<node id="{i + 1}" version="1" lat="{lat if i == 0 else 60.0 + i * 1e-4}" '
+                    f'lon="{lon if i == 0 else 25.0 + (i % 2) * 2e-4}"/>' for i in range(4))
+    return (f"<?xml version='1.0'?><osm version='0.6'>{nodes}<way id='1' version='1'>"
+            + "".join(f"<nd ref='{k}'/>" for k in (1, 2, 4, 3, 1)) + f"{tags}</way></osm>")
+
+
+def _geodata_cases(b: _Builder) -> None:
+    ring = _lonlat_ring(0, 0, 20, 10)
+    fc = {"type": "FeatureCollection", "features": [_feature({"height": 15}, ring)]}
+    files: dict[str, Path] = {}
+    gj = {
+        "ok": fc,
+        "height_huge": {"type": "FeatureCollection", "features": [_feature({"height": 1e300},
+                                                                           ring)]},
+        "height_neg": {"type": "FeatureCollection", "features": [_feature({"height": -5}, ring)]},
+        "height_text": {"type": "FeatureCollection", "features": [_feature({"height": "abc"},
+                                                                           ring)]},
+        "levels_huge": {"type": "FeatureCollection", "features": [
+            _feature({"building:levels": 1e9}, ring)]},
+        "coords_huge": {"type": "FeatureCollection", "features": [
+            _feature({}, [[1e300, 1e300], [0, 0], [1, 1], [1e300, 1e300]])]},
+        "coords_out": {"type": "FeatureCollection", "features": [
+            _feature({}, [[500, 95], [501, 95], [501, 96], [500, 95]])]},
+        "many_vertices": {"type": "FeatureCollection", "features": [_feature({}, [
+            [25.0 + 1e-3 * np.cos(t), 60.0 + 1e-3 * np.sin(t)]
+            for t in np.linspace(0, 2 * np.pi, 200_000)])]},
+        "not_geojson": {"type": "Nope"}, "list": [1, 2],
+    }
+    for name, doc in gj.items():
+        files[f"gj_{name}"] = b.put(f"geo/{name}.geojson", json.dumps(doc))
+    files["gj_deep"] = b.put("geo/deep.geojson", "[" * 100_000 + "]" * 100_000)
+    files["gj_digits"] = b.put("geo/digits.geojson", json.dumps(fc).replace("15", "1" * 5000))
+    files["gj_nan"] = b.put("geo/nan.geojson", json.dumps(fc).replace("15", "NaN"))
+    files["gj_latin1"] = b.put("geo/latin1.geojson", json.dumps(
+        {"type": "FeatureCollection", "features": [_feature({"name": "caf\xe9"}, ring)]},
+        ensure_ascii=False).encode("latin-1"))
+    files["gj_utf16"] = b.put("geo/utf16.geojson", json.dumps(fc).encode("utf-16"))
+    files["gj_huge"] = b.sparse("geo/huge.geojson", json.dumps(fc), (1 << 30) + 10)
+    files["gj_garbage"] = b.put("geo/garbage.geojson", bytes(b.rng.randrange(256)
+                                                               for _ in range(500)))
+    for name, tags in {"ok": "<tag k='building' v='yes'/><tag k='height' v='12'/>",
+                       "height_huge": "<tag k='building' v='yes'/><tag k='height' v='1e300'/>",
+                       "levels_huge": "<tag k='building' v='yes'/>"
+                                      "<tag k='building:levels' v='1000000000'/>",
+                       "height_words": "<tag k='building' v='yes'/><tag k='height' v='tall'/>",
+                       }.items():
+        files[f"osm_{name}"] = b.put(f"geo/{name}.osm", _osm_xml(tags))
+    files["osm_latlon_huge"] = b.put("geo/latlon.osm", _osm_xml(
+        "<tag k='building' v='yes'/>", lat="1e300", lon="nan"))
+    files["osm_garbage"] = b.put("geo/garbage.osm.pbf", bytes(b.rng.randrange(256)
+                                                              for _ in range(3000)))
+    from utm_toolkit.geometry.loaders.osm import city_path
+
+    pbf = city_path("helsinki").read_bytes()
+    files["osm_truncated"] = b.put("geo/truncated.osm.pbf", pbf[: len(pbf) // 3])
+    files["osm_empty"] = b.put("geo/empty.osm", "")
+    files["pq_garbage"] = b.put("geo/garbage.parquet", bytes(b.rng.randrange(256)
+                                                             for _ in range(3000)))
+    files["pq_empty"] = b.put("geo/empty.parquet", b"")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for name, geom in (("pq_bad_wkb", [b"\x01\x03garbage"]), ("pq_none", [None])):
+        p = b.files / "geo" / f"{name}.parquet"
+        pq.write_table(pa.table({"id": ["a"], "geometry": geom, "height": [1e300]}), p)
+        files[name] = p
+    files |= {f"sp_{k}": v for k, v in _special_files(b, "geo", ".geojson").items()}
+    for name, p in files.items():
+        b.add("geodata", ["world", "info", str(p)], timeout_s=60.0)
+        if b.rng.random() < 0.5 or name.endswith("ok"):
+            b.add("geodata", ["world", "export", str(p), "--sdf", "out.world"], timeout_s=60.0)
+    for flag in ("--level-height", "--default-height"):
+        for v in NUMS:
+            b.add("geodata", ["world", "info", "helsinki", f"{flag}={v}"], timeout_s=60.0)
+    for v in ["24.9,60.1,24.8", "24.9,60.1,24.8,60.2", "nan,nan,nan,nan", "0,0,1e300,1e300",
+              "-200,-100,200,100", "24.94,60.16,24.95,60.17", "1,2,3,4", "", "a,b,c,d",
+              "24.9,60.1,24.9000001,60.1000001"]:
+        b.add("geodata", ["world", "info", "helsinki", f"--bbox={v}"], timeout_s=60.0)
+
+
+def _export_cases(b: _Builder) -> None:
+    a_dir = b.files / "exp_dir"
+    a_dir.mkdir(exist_ok=True)
+    paths = {"ok": "e/x", "devfull": "/dev/full", "dir": str(a_dir), "empty": "",
+             "sys": "/sys/utm-x/y", "long": "n" * 300, "fifo": str(_fifo(b.files / "exp_fifo"))}
+    for pname, p in paths.items():
+        expect = (0, 2) if pname == "ok" else (2,)
+        for flag, suffix in (("--sdf", ".world"), ("--geojson", ".geojson"), ("--glb", ".glb")):
+            target = p + suffix if pname in ("ok", "long", "sys") else p
+            b.add("export", ["world", "export", "helsinki", f"{flag}={target}"], expect=expect,
+                  timeout_s=60.0, post="no_tmp")
+        b.add("export", ["plan", "--world", "helsinki", "--start", "0,0,0", "--goal",
+                         "50,50,0", f"--geojson={p}.geojson" if pname == "ok" else
+                         f"--geojson={p}"], expect=expect if pname != "ok" else (0, 2),
+              timeout_s=60.0, post="no_tmp")
+    for fsize in (3000, 200_000):
+        for flag in ("--sdf", "--geojson", "--glb"):
+            b.add("export", ["world", "export", "helsinki", f"{flag}=fault.out"],
+                  expect=(2,) if fsize < 10_000 else (0, 2), timeout_s=60.0, fsize=fsize,
+                  post="fault")
+
+
+def _traffic_cases(b: _Builder) -> None:
+    base = ["traffic", "--world", "city:1", "--flights", "4", "--vertiports", "6"]
+    floats = {"--window": NUMS, "--vertiport-spacing": NUMS, "--margin": NUMS,
+              "--max-delay": NUMS, "--cruise-speed": NUMS[:14], "--resolution": NUMS[:14]}
+    for flag, values in floats.items():
+        for v in values:
+            b.add("traffic", [*base, f"{flag}={v}"], timeout_s=60.0)
+    for flag in ("--flights", "--seed", "--intents"):
+        for v in INTS:
+            b.add("traffic", [t for t in base if t not in ("--flights", "4")] + (
+                ["--flights", "4"] if flag != "--flights" else []) + [f"{flag}={v}"],
+                timeout_s=60.0)
+    for flag in ("--separation", "--allowance"):
+        for v in [f"{x},10" for x in NUMS[:14]] + ["1", "1,2,3", ""]:
+            b.add("traffic", [*base, f"{flag}={v}"], timeout_s=60.0)
+    for v in ["0:1", "a:b", "0:0.5,0:0.5", "0:-1", "99999999999999999999:1", "0:nan", ""]:
+        b.add("traffic", [*base, f"--priorities={v}"], timeout_s=60.0)
+    for v in ["0", "-1", "100000000", "nan", "abc", str(b.files / "nope.csv")]:
+        b.add("traffic", [*base[:-2], f"--vertiports={v}"], timeout_s=60.0)
+    good = ("flight_id,start_x,start_y,goal_x,goal_y,requested_departure_s,priority\n"
+            "f1,-96,-96,96,96,0,0\n")
+    demands: dict[str, str | bytes] = {
+        "ok": good, "utf16": good.encode("utf-16"), "latin1": ("# \xe9\n" + good).encode(
+            "latin-1"), "empty": "", "binary": bytes(b.rng.randrange(256) for _ in range(999)),
+        "huge_coords": good.replace("-96,-96", "1e300,1e300"),
+        "nan": good.replace("-96,-96", "nan,nan"), "words": good.replace("-96", "abc"),
+        "digits": good.replace(",0,0", "," + "1" * 5000 + ",0"),
+        "departure_huge": good.replace(",0,0", ",1e300,0"),
+        "many": good + "".join(f"f{i},-96,-96,96,96,{i},0\n" for i in range(2, 200_000)),
+        "long_line": "flight_id," * 100_000 + "\n",
+    }
+    files = {k: b.put(f"traffic/{k}.csv", v) for k, v in demands.items()}
+    files |= _special_files(b, "traffic", ".csv")
+    files["huge"] = b.sparse("traffic/huge.csv", good, 300 << 20)
+    for name, p in files.items():
+        b.add("traffic", ["traffic", "--world", "city:1", "--demand", str(p)],
+              timeout_s=60.0 if name != "many" else 90.0)
+    a_file = b.put("traffic_out_file", "x")
+    for pname, p in {"file": str(a_file), "sys": "/sys/utm-x", "empty": "", "devnull":
+                     "/dev/null"}.items():
+        b.add("traffic", [*base, "--out", p], expect=(2,), timeout_s=60.0, post="no_tmp")
+        b.add("traffic", [*base, "--write-demand", p], expect=(2,) if pname != "file" else
+              (0, 2), timeout_s=60.0, post="no_tmp")
+        b.add("traffic", [*base, "--png", p], expect=(2,) if pname != "file" else (0, 2),
+              timeout_s=60.0, post="no_tmp")
+    for fsize in (3000, 200_000):
+        b.add("traffic", [*base, "--out", "fault"], expect=(2,) if fsize < 10_000 else (0, 2),
+              timeout_s=60.0, fsize=fsize, post="fault")
+
 
 GROUPS: tuple[Callable[[_Builder], None], ...] = (
     _map_yaml_cases, _map_file_cases, _levels_cases, _pgm_cases, _npy_cases, _sdf_cases,
     _city_cases, _cli_cases, _routes_cases, _flight_cases, _pairs_cases, _vehicle_cases,
-    _regulation_cases, _output_cases, _signal_cases,
+    _regulation_cases, _output_cases, _signal_cases, _geodata_cases, _export_cases,
+    _traffic_cases,
 )
 
 

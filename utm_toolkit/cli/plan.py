@@ -27,12 +27,16 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
+    if args.geojson is not None:
+        from ..io.outputs import check_output_file
+
+        check_output_file(args.geojson, "--geojson", create_parent=True)  # before planning
     result, problem = run_plan_from_args(args)
     if args.json:
         print(json.dumps(result.to_json(), allow_nan=False))
     else:
         print(format_result(result))
-    if args.geojson:
+    if args.geojson is not None:
         from ..geometry.export import _need_georef, write_route_geojson
 
         assert problem.world is not None

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..io.inputs import check_number, shown
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -90,13 +90,14 @@ def _priorities(text: str) -> dict[int, float]:
     out: dict[int, float] = {}
     for part in text.split(","):
         k, sep, v = part.partition(":")
-        try:
-            if not sep:
-                raise ValueError
-            out[int(k)] = float(v)
-        except ValueError:
-            raise InputError(f"--priorities {text!r}: expected PRIORITY:SHARE,..., e.g. "
-                             "0:0.8,1:0.2") from None
+        def bad(m: str) -> InputError:
+            return InputError(f"--priorities {shown(text)}: expected PRIORITY:SHARE,..., "
+                              "e.g. 0:0.8,1:0.2 (priorities 0..1000, shares >= 0)")
+
+        if not sep:
+            raise bad("")
+        out[check_number(k, "", 0, 1000, integer=True, error=bad)] = check_number(
+            v, "", 0.0, error=bad)
     return out
 
 
@@ -132,10 +133,7 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
 
     opts = _options(args.option)
     make_strategy(args.strategy, **opts)  # a bad name or option fails before any work
-    for flag, v in (("--margin", args.margin), ("--max-delay", args.max_delay),
-                    ("--window", args.window)):
-        if not math.isfinite(v):
-            raise InputError(f"{flag} {v}: expected a finite number")
+    _check_numbers_and_outputs(args)
     if args.fly:
         from ..sim.flight import check_flight_options
 
@@ -156,7 +154,7 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
             ports = place_vertiports(lattice, n_ports, args.seed, args.vertiport_spacing)
         demand = generate_demand(ports, args.flights, args.window, args.seed, args.arrivals,
                                  _priorities(args.priorities))
-    if args.write_demand:
+    if args.write_demand is not None:
         demand.to_csv(args.write_demand)
     result = plan_traffic(world, demand, args.strategy, args.separation,
                           margin_m=args.margin, max_delay_s=args.max_delay,
@@ -171,11 +169,11 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
         flight = fly_traffic(result, args.vehicle, dt_s=args.dt, wind=args.wind)
         metrics.update(flight.metrics())
         result.metrics.update(flight.metrics())
-    if args.out:
+    if args.out is not None:
         out = result.write(args.out)
         if demand.vertiports:
             _write_vertiports(demand.vertiports, out / "vertiports.csv")
-    if args.png:
+    if args.png is not None:
         from ..traffic.view import save_traffic_figure
 
         save_traffic_figure(result, args.png)
@@ -205,10 +203,53 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
+    """Every number against the limits of :mod:`utm_toolkit.io.limits`, and every output
+    path, before the (slow) planning: an absurd speed or separation never reaches the
+    kernels, a bad --out is found now."""
+    from ..io.limits import (
+        MAX_FLIGHTS,
+        MAX_MARGIN_M,
+        MAX_RESOLUTION_M,
+        MAX_SEED,
+        MAX_SIZE_M,
+        MIN_CRUISE_SPEED_M_S,
+        MIN_DT_S,
+    )
+    from ..io.outputs import check_output_dir, check_output_file
+    from ._common import check_arg, parse_numbers
+
+    check_arg(args, "flights", 1, MAX_FLIGHTS, integer=True)
+    check_arg(args, "seed", 0, MAX_SEED, integer=True)
+    check_arg(args, "window", 0.0, 1e7, unit="s")
+    check_arg(args, "vertiport_spacing", 0.0, MAX_SIZE_M, unit="m")
+    check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m")
+    check_arg(args, "max_delay", 0.0, 1e7, unit="s")
+    check_arg(args, "cruise_speed", MIN_CRUISE_SPEED_M_S, 100.0, unit="m/s")
+    check_arg(args, "resolution", 0.0, MAX_RESOLUTION_M, unit="m (0: automatic)")
+    check_arg(args, "dt", MIN_DT_S, 1.0, unit="s")
+    check_arg(args, "speedup", 0.0, 1e6, lo_open=True)
+    check_arg(args, "intents", 0, 1_000_000, integer=True)
+    check_arg(args, "port", 0, 65535, integer=True)
+    for flag in ("separation", "allowance"):
+        vals = parse_numbers(getattr(args, flag), f"--{flag}", "H,V in metres", 2,
+                             limit=MAX_SIZE_M)
+        if min(vals) < 0:
+            raise InputError(f"--{flag} {getattr(args, flag)}: expected H,V >= 0 m")
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
+    for flag in ("write_demand", "png", "html"):
+        if getattr(args, flag) is not None:
+            check_output_file(getattr(args, flag), "--" + flag.replace("_", "-"),
+                              create_parent=True)
+
+
 def _write_vertiports(ports: Any, path: Path) -> None:
     import csv
 
-    with path.open("w", newline="", encoding="utf-8") as fh:
+    from ..io.outputs import atomic_open
+
+    with atomic_open(path, "vertiports CSV") as fh:
         w = csv.writer(fh)
         w.writerow(("name", "x", "y", "weight"))
         for v in ports:

@@ -127,16 +127,20 @@ def format_info(info: Any) -> str:
 def _world_export(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..geometry import export
+    from ..io.outputs import check_output_file
 
-    if not (args.sdf or args.geojson or args.glb):
+    if args.sdf is None and args.geojson is None and args.glb is None:
         raise InputError("utm world export: give --sdf FILE, --geojson FILE and/or --glb FILE")
+    for flag in ("sdf", "geojson", "glb"):  # every output before the (slow) world load
+        if getattr(args, flag) is not None:
+            check_output_file(getattr(args, flag), f"--{flag}", create_parent=True)
     world = _load(args)
-    if args.geojson:
+    if args.geojson is not None:
         export._need_georef(world, "--geojson")
     for flag, path, write in (("sdf", args.sdf, export.write_sdf),
                               ("geojson", args.geojson, export.write_world_geojson),
                               ("glb", args.glb, export.write_glb)):
-        if path:
+        if path is not None:
             out = write(path, world)
             print(f"{out}  ({flag}: {len(world.buildings)} buildings, {len(world.zones)} "
                   "zones)")

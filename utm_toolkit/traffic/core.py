@@ -4,6 +4,7 @@ out; the result files of ``utm traffic --out``."""
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import time
@@ -15,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..io.inputs import read_text
+from ..io.outputs import atomic_open, atomic_write, check_output_dir
 from .corridor import Corridor, build_corridor
 from .demand import Demand, FlightRequest, read_demand
 from .profile import LINEARISATION_M, Speeds, TimedPlan
@@ -277,16 +280,13 @@ class TrafficResult:
     def write(self, out_dir: str | Path) -> Path:
         """Write ``flights.csv``, ``trajectories.csv``, ``intents.json`` and
         ``metrics.json`` into ``out_dir`` (created)."""
-        out = Path(out_dir)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            write_flights_csv(self, out / "flights.csv")
-            write_trajectories_csv(self, out / "trajectories.csv")
-            self.intents().write(out / "intents.json")
-            (out / "metrics.json").write_text(json.dumps(_jsonable(self.metrics), indent=1,
-                                                         allow_nan=False))
-        except OSError as exc:
-            raise InputError(f"--out {str(out)!r}: cannot write: {exc.strerror}") from None
+        # each file through a temporary name: a full disk leaves no truncated file
+        out = check_output_dir(out_dir, "--out")
+        write_flights_csv(self, out / "flights.csv")
+        write_trajectories_csv(self, out / "trajectories.csv")
+        self.intents().write(out / "intents.json")
+        atomic_write(out / "metrics.json", json.dumps(_jsonable(self.metrics), indent=1,
+                                                      allow_nan=False), "metrics.json")
         return out
 
 
@@ -299,7 +299,7 @@ def _fmt(v: float | None) -> str:
 def write_flights_csv(result: TrafficResult, path: str | Path) -> Path:
     """One row per flight (DESIGN.md columns, then ``reason`` and details)."""
     p = Path(path)
-    with p.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_open(p, "flights CSV") as fh:
         w = csv.writer(fh)
         w.writerow(FLIGHT_COLUMNS)
         for f in result.flights:
@@ -316,7 +316,7 @@ def write_flights_csv(result: TrafficResult, path: str | Path) -> Path:
 def write_trajectories_csv(result: TrafficResult, path: str | Path) -> Path:
     """DESIGN.md 4D trajectory rows ``flight_id, t, x, y, z`` of the accepted flights."""
     p = Path(path)
-    with p.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_open(p, "trajectories CSV") as fh:
         w = csv.writer(fh)
         w.writerow(TRAJECTORY_COLUMNS)
         for f in result.accepted:
@@ -335,11 +335,7 @@ def read_trajectories_csv(path: str | Path) -> Trajectories:
         On a wrong header or a non-numeric value (naming the row).
     """
     p = Path(path)
-    try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except OSError:
-        raise InputError(f"trajectories CSV {str(p)!r} cannot be read") from None
+    rows = list(csv.reader(io.StringIO(read_text(p, "trajectories CSV", 1 << 30), newline="")))
     if not rows or tuple(h.strip() for h in rows[0]) != TRAJECTORY_COLUMNS:
         raise InputError(f"trajectories CSV {str(p)!r}: expected the header "
                          f"{','.join(TRAJECTORY_COLUMNS)}")

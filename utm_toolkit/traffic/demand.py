@@ -17,7 +17,9 @@ priority class per flight from given probabilities. Same seed, same demand.
 from __future__ import annotations
 
 import csv
+import io
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +28,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError
+from ..io.inputs import read_text
+from ..io.limits import MAX_FLIGHTS
+from ..io.outputs import atomic_open, check_output_file
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.world import World
@@ -122,17 +127,13 @@ class Demand:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the demand CSV (DESIGN.md columns)."""
-        out = Path(path)
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            with out.open("w", newline="", encoding="utf-8") as fh:
-                w = csv.writer(fh)
-                w.writerow(DEMAND_COLUMNS)
-                for f in self.flights:
-                    w.writerow([f.flight_id, _num(f.start[0]), _num(f.start[1]), _num(f.goal[0]),
-                                _num(f.goal[1]), _num(f.requested_departure_s), f.priority])
-        except OSError as exc:
-            raise InputError(f"cannot write demand CSV {str(out)!r}: {exc.strerror}") from None
+        out = check_output_file(path, "demand CSV", create_parent=True)
+        with atomic_open(out, "demand CSV") as fh:  # a temporary file, renamed when complete
+            w = csv.writer(fh)
+            w.writerow(DEMAND_COLUMNS)
+            for f in self.flights:
+                w.writerow([f.flight_id, _num(f.start[0]), _num(f.start[1]), _num(f.goal[0]),
+                            _num(f.goal[1]), _num(f.requested_departure_s), f.priority])
         return out
 
 
@@ -175,14 +176,15 @@ def read_demand(path: str | Path) -> Demand:
     """
     p = Path(path)
     src = str(p)
-    try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except OSError:
-        raise InputError(f"demand CSV {src!r} cannot be read") from None
+    if not os.path.lexists(p):
+        raise InputError(f"demand CSV {src!r} cannot be read (no such file)")
+    rows = list(csv.reader(io.StringIO(read_text(p, "demand file"), newline="")))
     if not rows:
         raise InputError(f"demand CSV {src!r} is empty; expected a header "
                          f"{','.join(DEMAND_COLUMNS)}")
+    if len(rows) - 1 > MAX_FLIGHTS:
+        raise InputError(f"demand CSV {src!r}: {len(rows) - 1} rows, more than the "
+                         f"{MAX_FLIGHTS} flights a demand may have")
     header = [h.strip() for h in rows[0]]
     for h in header:
         if h not in DEMAND_COLUMNS:
@@ -238,11 +240,9 @@ def read_vertiports(path: str | Path) -> tuple[Vertiport, ...]:
     """
     p = Path(path)
     src = str(p)
-    try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except OSError:
-        raise InputError(f"vertiport CSV {src!r} cannot be read") from None
+    if not os.path.lexists(p):
+        raise InputError(f"vertiport CSV {src!r} cannot be read (no such file)")
+    rows = list(csv.reader(io.StringIO(read_text(p, "demand file"), newline="")))
     allowed = (*VERTIPORT_COLUMNS, "weight")
     if not rows:
         raise InputError(f"vertiport CSV {src!r} is empty; expected a header name,x,y")

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from ..io.outputs import atomic_write
+
 #: Longest time span (s) of one volume.
 CHUNK_S = 15.0
 #: Polygon vertices per quarter circle of a buffer's rounded ends.
@@ -134,7 +136,7 @@ class IntentSet:
 
     def write(self, path: str | Path) -> Path:
         p = Path(path)
-        p.write_text(json.dumps(self.to_json(), allow_nan=False))
+        atomic_write(p, json.dumps(self.to_json(), allow_nan=False), "intents JSON")
         return p
 
 

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..io.outputs import atomic_path, check_output_file
 
 PRIORITY_COLORS = ((0.12, 0.47, 0.71), (1.00, 0.50, 0.05), (0.84, 0.15, 0.16),
                    (0.58, 0.40, 0.74), (0.17, 0.63, 0.17))
@@ -269,10 +270,9 @@ def save_traffic_figure(result: Any, path: str | Path, bin_s: float = 60.0) -> P
     ax2.legend(loc="upper left")
     fig.tight_layout()
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out, dpi=110)
-    except OSError as exc:
-        raise InputError(f"cannot write figure {str(out)!r}: {exc.strerror}") from None
+        check_output_file(out, "figure", create_parent=True)
+        with atomic_path(out, "figure") as tmp:
+            fig.savefig(tmp, dpi=110, format=Path(out).suffix[1:].lower() or "png")
     finally:
         plt.close(fig)
     return out
