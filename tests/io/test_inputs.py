@@ -182,6 +182,9 @@ def test_confine(tmp_path: Path) -> None:
     (maps / "link.pgm").symlink_to("/etc/passwd")  # a link out is followed, and refused
     with pytest.raises(InputError, match="points outside"):
         confine("link.pgm", maps, "image")
+    (maps / "loop.pgm").symlink_to(maps / "loop.pgm")
+    with pytest.raises(InputError, match="image 'loop.pgm': cannot be resolved"):
+        confine("loop.pgm", maps, "image")
 
 
 def test_shown_is_bounded() -> None:

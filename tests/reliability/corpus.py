@@ -214,11 +214,14 @@ def _map_yaml_cases(b: _Builder) -> None:
             values.update({"devzero": "/dev/zero", "passwd": "../../etc/passwd",
                            "abs_passwd": "/etc/passwd", "fifo": str(fifo),
                            "dir": str(b.files), "missing": "nope.pgm", "empty": "''",
+                           "loop": "loop.pgm",
                            "self": "map55.yaml", "proc": "/proc/self/mem"})
         for name, v in values.items():
             extra = _BOMB_DEFS if v == BOMB_REF else ""
             d = write_maps(b.files / f"map_yaml_{field}_{name}",
                            yaml55=map_yaml(extra=extra, **{field: v}))
+            if name == "loop":
+                _symlink(d / "loop.pgm", str(d / "loop.pgm"))
             for argv in _world_commands(str(d), grid=False)[: 1 + (b.rng.random() < 0.5)]:
                 b.add("map_yaml", argv)
 

@@ -225,9 +225,13 @@ def confine(path: str | os.PathLike[str], root: str | os.PathLike[str], what: st
 
     For formats whose references are relative to their own folder (a map YAML's ``image``).
     """
-    base = Path(root).resolve()
     p = Path(path)
-    target = (p if p.is_absolute() else base / p).resolve()
+    try:
+        base = Path(root).resolve()
+        target = (p if p.is_absolute() else base / p).resolve()
+    except (OSError, RuntimeError) as exc:  # a symbolic-link loop (RuntimeError before 3.13)
+        raise error(f"{what} {shown(os.fspath(path))}: cannot be resolved "
+                    f"({_why(exc)})") from None
     if target != base and base not in target.parents:
         raise error(f"{what} {shown(os.fspath(path))}: points outside {base}; expected a "
                     "file inside that folder")
