@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import WorldError
-from ...io.inputs import MAX_BYTES, check_file, check_number, read_bytes, shown
+from ...io.inputs import check_file, check_number, read_bytes, shown
 from ...io.limits import (
     MAX_ANGLE_RAD,
     MAX_BUILDINGS,
@@ -443,9 +443,8 @@ class _SdfReader:
         path = self._resolve(uri)
         if path is None:
             raise self.err(f"{where} <mesh>", f"mesh file {shown(uri)} does not exist")
-        check_file(path, f"{where} <mesh> file", error=lambda m: self.err(
-            f"{where} <mesh>", m.split(": ", 1)[-1] + f" (mesh file {shown(uri)})"),
-            max_bytes=MAX_BYTES["mesh file"])
+        # a regular file within the cap before trimesh opens it ("mesh file PATH: is a FIFO")
+        check_file(path, "mesh file", error=lambda m: self.err(f"{where} <mesh>", m))
         sc = self.floats(shape.find("scale"), 3, f"{where} <mesh>", [1.0, 1.0, 1.0],
                          limit=MAX_SIZE_M)
         if not all(s > 0 for s in sc):
