@@ -63,7 +63,7 @@ def test_demand_file_with_none_and_a_rejection(tmp_path, capsys) -> None:  # typ
 @pytest.mark.parametrize("extra, match", [
     (["--separation", "0,10"], "horizontal separation H 0.0 must be"),
     (["--separation", "30"], "separation"),
-    (["--max-delay", "-5"], "maximum delay -5.0 must be"),
+    (["--max-delay", "-5"], "--max-delay -5.0: expected a number of s >= 0"),
     (["--strategy", "warp"], "unknown traffic strategy 'warp'"),
     (["-o", "hover=maybe"], "'hover' of strategy 'deconflict': 'maybe' is not a boolean"),
     (["--vertiports", "1"], "vertiports = 1: expected an integer >= 2"),
