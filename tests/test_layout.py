@@ -27,8 +27,9 @@ RANKS = {
     "sim": 3,
     "viz": 4, "compare": 4,
     "paper": 5, "traffic": 5,
-    "cli": 6,
-    "demo": 7,
+    "studies": 6,
+    "cli": 7,
+    "demo": 8,
 }
 
 
@@ -167,4 +168,4 @@ def test_console_script_and_module_entry() -> None:
         assert r.returncode == 0, r.stderr
         listed = re.findall(r"^    (\S+)", r.stdout, flags=re.M)
         assert listed == ["plan", "planners", "reproduce-paper", "world", "regulations",
-                          "compare", "simulate", "view", "traffic"], cmd
+                          "compare", "simulate", "view", "traffic", "sweep"], cmd

@@ -19,7 +19,7 @@ from importlib import import_module
 from ..errors import UTMError
 
 #: The command-group modules, in the order `utm --help` lists their commands.
-COMMANDS = ("plan", "paper", "world", "compare", "simulate", "view", "traffic")
+COMMANDS = ("plan", "paper", "world", "compare", "simulate", "view", "traffic", "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:

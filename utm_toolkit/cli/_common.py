@@ -155,3 +155,13 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
                       margin_m=margin, regulation=args.regulation,
                       time_budget_s=args.time_budget, seed=args.seed, airspace=airspace)
     return plan(problem, planner, smooth=args.smooth), problem
+
+
+def add_engine_arguments(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` and ``--scheduler ADDR``: run on the study engine (`utm sweep`,
+    `utm compare`); see :mod:`utm_toolkit.studies.engine`."""
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes on 127.0.0.1 (default: one per core)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="use the running Dask cluster of this scheduler instead (start one "
+                        "with `dask scheduler --host 127.0.0.1` and `dask worker ADDR`)")

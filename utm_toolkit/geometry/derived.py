@@ -79,3 +79,13 @@ def clear(obj: Any | None = None, namespace: str | None = None) -> None:
                 store.clear()
             else:
                 store.pop(namespace, None)
+
+
+def detached(obj: T) -> T:
+    """A shallow copy of ``obj`` without its derived data: what to send to another process
+    (a study's workers derive their own, and the copy pickles small)."""
+    import copy
+
+    out = copy.copy(obj)
+    out.__dict__.pop(_ATTR, None)  # the copy's own attribute dict; obj keeps its data
+    return out
