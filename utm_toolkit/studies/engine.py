@@ -141,6 +141,8 @@ class Engine:
             cannot import this toolkit; the local cluster could not start.
         """
         import dask
+        import distributed  # noqa: F401  (first: it installs the defaults set() overrides,
+        # which set() would otherwise delete on exit along with its own keys)
 
         stack = contextlib.ExitStack()
         self._stack = stack

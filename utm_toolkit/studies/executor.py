@@ -12,6 +12,7 @@ is kept, so nothing counts twice.
 
 from __future__ import annotations
 
+import json
 import queue
 import secrets
 import sys
@@ -92,6 +93,7 @@ def execute(engine: Engine, jobs: Sequence[Job], sink: Sink, *, total_runs: int,
     out = Outcome()
     arrived: dict[int, dict[int, dict[str, Any]]] = {j.task: {} for j in jobs}
     by_attempt: dict[str, int] = {}  # runs each attempt delivered first
+    worker_of: dict[str, str] = {}  # attempt -> the worker running it
     attempts: dict[int, list[dict[str, Any]]] = {}
     by_key: dict[str, tuple[Job, Any]] = {}
     bar = None
@@ -107,6 +109,7 @@ def execute(engine: Engine, jobs: Sequence[Job], sink: Sink, *, total_runs: int,
         i = int(row["i"])
         if i in got:
             return
+        row["worker"] = worker_of.get(attempt)  # provenance, kept in the journal
         got[i] = row
         by_attempt[attempt] = by_attempt.get(attempt, 0) + 1
         sink.on_row(task, row)
@@ -132,14 +135,18 @@ def execute(engine: Engine, jobs: Sequence[Job], sink: Sink, *, total_runs: int,
                 out.lost_attempts.append(rec)
                 sink.on_failure(rec)
             seen.append(msg)
+            worker_of[msg["attempt"]] = msg["worker"]
         elif msg["kind"] == "run":
-            row = {k: v for k, v in msg.items() if k not in ("kind", "task", "attempt")}
+            # msgpack gives lists back as tuples: the JSON types the task returns instead
+            row = json.loads(json.dumps({k: v for k, v in msg.items()
+                                         if k not in ("kind", "task", "attempt")}))
             take(task, row, msg["attempt"])
 
     def finished(fut: Any) -> None:
         job, _ = by_key.pop(fut.key)
         if fut.status == "finished":
             res = fut.result()
+            worker_of.setdefault(res["attempt"], res["worker"])
             for row in res["rows"]:
                 take(job.task, row, res["attempt"])
             sink.on_task(job.task, list(arrived[job.task].values()))

@@ -191,6 +191,7 @@ def run_study(study: PlannerStudy | TrafficStudy, out: str | os.PathLike[str], *
             info = eng.describe()
     finally:
         store.close(tasks_done=len(store.parts()))
+        store.discard_unstarted()
     complete = all(store.task_done(t.id) for t in plan.tasks)
     results = summary = tests = None
     files: list[str] = []

@@ -146,6 +146,9 @@ class ResultStore:
         self.path = path
         self.manifest = manifest or {}
         self.resuming = manifest is not None
+        #: The folder did not exist before this study (removed if the study never starts).
+        self.created = not path.exists()
+        self.started = False
         self._journals: dict[int, IO[str]] = {}
         self._synced = time.monotonic()
         self._failures: IO[str] | None = None
@@ -173,12 +176,12 @@ class ResultStore:
             if p.is_dir() and any(not e.name.startswith(".") for e in os.scandir(p)):
                 raise StudyFolderError(f"{where}: is not empty and holds no study; choose an "
                                        "empty or new folder")
-            try:
-                p.mkdir(parents=True, exist_ok=True)
-                (p / RUNS).mkdir(exist_ok=True)
-            except OSError as exc:
-                raise StudyFolderError(f"{where}: cannot create the folder "
-                                       f"({exc.strerror})") from None
+            # Created by start(), once the study is sure to run: a study that fails before
+            # (a world that does not load, an unreachable scheduler) leaves nothing behind.
+            top = next(a for a in (p, *p.absolute().parents) if a.exists())
+            if not top.is_dir() or not os.access(top, os.W_OK | os.X_OK):
+                raise StudyFolderError(f"{where}: cannot be created ({top} is not a writable "
+                                       "folder)")
             return cls(p, None)
         if manifest.get("fingerprint") != study.fingerprint:
             old = manifest.get("spec") or {}
@@ -221,6 +224,11 @@ class ResultStore:
                     f"interrupted run's ({old.get('runs')} runs there, {info['runs']} now; "
                     "a world or pairs file changed?); choose another folder")
         else:
+            try:
+                (self.path / RUNS).mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise StudyFolderError(f"--out {self.path}: cannot create the folder "
+                                       f"({exc.strerror})") from None
             self.manifest = {"format": FORMAT, "study": study.name, "kind": study.kind,
                              "fingerprint": study.fingerprint, "spec": study.spec(),
                              "plan": info, "created": _now(), "complete": False}
@@ -231,6 +239,7 @@ class ResultStore:
         self.manifest.update(updated=_now(), engine=dict(engine), complete=False)
         self.manifest.pop("finished", None)
         self._write_manifest()
+        self.started = True
 
     def _write_manifest(self) -> None:
         atomic_text(self.path / MANIFEST,
@@ -326,6 +335,12 @@ class ResultStore:
             self.manifest.update(updated=_now(), tasks_done=tasks_done)
             with contextlib.suppress(OSError):
                 self._write_manifest()
+
+    def discard_unstarted(self) -> None:
+        """Remove the folder this study created if it never started (its engine did not
+        come up, a world did not load): no half-made folder for the next try to refuse."""
+        if self.created and not self.started and self.path.is_dir():
+            shutil.rmtree(self.path, ignore_errors=True)
 
     def mark_complete(self, files: Iterable[str]) -> None:
         """Rewrite the manifest with ``"complete": true`` (the last file a study writes)."""

@@ -1,0 +1,208 @@
+"""The plan (runs in compare's order, tasks that partition them) and the result store
+(the folder's refusals, journals, atomic parts), without a cluster."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pyarrow as pa
+import pytest
+
+from utm_toolkit.geometry.loaders import load_source
+from utm_toolkit.studies.plan import (
+    auto_batch,
+    plan_planner_study,
+    plan_traffic_study,
+    planner_cells,
+    traffic_cells,
+)
+from utm_toolkit.studies.spec import parse_study
+from utm_toolkit.studies.store import (
+    JOURNAL,
+    MANIFEST,
+    TMP_MARK,
+    ResultStore,
+    StudyFolderError,
+    atomic_write,
+    read_journal,
+)
+
+DOC = {"study": "p", "kind": "planners", "worlds": ["city:7:300"],
+       "planners": ["astar3d", "astar2d"], "grid": {"margin_m": [1, 3]}, "pairs": 3,
+       "runs": 2, "seed": 4}
+
+
+@pytest.fixture(scope="module")
+def source():
+    return load_source("city:7:300")
+
+
+def test_runs_follow_compare_order_and_tasks_partition_them(source) -> None:
+    st = parse_study(DOC)
+    cells = planner_cells(st, [source])
+    plan = plan_planner_study(st, cells, batch=4)
+    assert len(plan.cells) == 2 and len(plan.runs) == 2 * 3 * 2 * 2
+    assert [r.i for r in plan.runs] == list(range(len(plan.runs)))
+    # within a cell: pair, then configuration, then run; run r has seed seed + r
+    first = [(r.scenario, r.config, r.run, r.seed) for r in plan.runs if r.cell == 0]
+    assert first == [(s, c, r, 4 + r) for s in range(3) for c in range(2) for r in range(2)]
+    # every run in exactly one task, each task one cell and configuration, <= batch runs
+    seen = sorted(i for t in plan.tasks for i in t.runs)
+    assert seen == list(range(len(plan.runs)))
+    for t in plan.tasks:
+        runs = [plan.runs[i] for i in t.runs]
+        assert 1 <= len(runs) <= 4
+        assert len({(r.cell, r.config) for r in runs}) == 1
+    # pairs are the ones utm compare draws for the cell's margin
+    from utm_toolkit.compare import random_pairs
+
+    assert list(cells[1].pairs) == random_pairs(source.world, 3, 4, 3.0)
+
+
+def test_the_digest_changes_with_the_runs_not_with_repeated_planning(source) -> None:
+    st = parse_study(DOC)
+    a = plan_planner_study(st, planner_cells(st, [source]), 4)
+    b = plan_planner_study(st, planner_cells(st, [source]), 4)
+    assert a.digest == b.digest
+    st2 = parse_study(dict(DOC, seed=5))
+    assert plan_planner_study(st2, planner_cells(st2, [source]), 4).digest != a.digest
+    assert plan_planner_study(st, planner_cells(st, [source]), 3).digest != a.digest
+
+
+def test_traffic_runs_put_every_strategy_on_one_demand_in_a_row() -> None:
+    st = parse_study({"study": "t", "kind": "traffic", "worlds": ["city:1:600"],
+                      "strategies": ["none", "deconflict"],
+                      "grid": {"flights": [5, 10], "margin_m": [1, 2]}, "runs": 2})
+    plan = plan_traffic_study(st, traffic_cells(st), batch=3)
+    assert len(plan.runs) == 2 * 2 * 2 * 2
+    assert [(r.run, r.strategy) for r in plan.runs[:4]] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    for t in plan.tasks:  # one traffic lattice (world, margin) per task
+        assert len({plan.cells[plan.runs[i].cell].margin_m for i in t.runs}) == 1
+
+
+def test_auto_batch_aims_at_eight_tasks_per_worker_within_bounds() -> None:
+    assert auto_batch("planners", 1600, 2) == 50  # capped
+    assert auto_batch("planners", 160, 2) == 10
+    assert auto_batch("planners", 3, 2) == 1
+    assert auto_batch("traffic", 1000, 1) == 8
+
+
+# ----------------------------------------------------------------------------- store
+class FakeStudy:
+    """What the store reads of a study: name, kind, path, fingerprint and spec."""
+
+    kind = "planners"
+    path = None
+
+    def __init__(self, name: str, runs: int) -> None:
+        self.name = name
+        self.runs = runs
+
+    def spec(self) -> dict:
+        return {"study": self.name, "runs": self.runs}
+
+    @property
+    def fingerprint(self) -> str:
+        return json.dumps(self.spec(), sort_keys=True)
+
+
+class FakePlan:
+    digest = "d1"
+    batch = 2
+    runs = (0, 1, 2)
+    tasks = (0, 1)
+
+
+def started(out: Path, study: FakeStudy) -> ResultStore:
+    store = ResultStore.open(out, study, resume=False)
+    store.start(study, FakePlan(), {"workers": 1})
+    store.close()
+    return store
+
+
+def test_the_folder_refuses_what_it_must(tmp_path: Path) -> None:
+    a = FakeStudy("a", 2)
+    out = tmp_path / "out"
+    with pytest.raises(StudyFolderError, match="holds no study to resume"):
+        ResultStore.open(out, a, resume=True)
+    started(out, a)
+    with pytest.raises(StudyFolderError, match="holds an unfinished run of this study; pass "
+                                               "--resume"):
+        ResultStore.open(out, a, resume=False)
+    with pytest.raises(StudyFolderError, match=r"holds another study's results \(study 'a'; "
+                                               "runs differs\\)"):
+        ResultStore.open(out, FakeStudy("a", 3), resume=True)
+    store = ResultStore.open(out, a, resume=True)
+    assert store.resuming and store.batch == 2
+    store.mark_complete([])
+    with pytest.raises(StudyFolderError, match="holds the finished results of this study"):
+        ResultStore.open(out, a, resume=False)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    with pytest.raises(StudyFolderError, match="is not empty and holds no study"):
+        ResultStore.open(other, a, resume=False)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(StudyFolderError, match="exists and is not a folder"):
+        ResultStore.open(tmp_path / "file", a, resume=False)
+    (other / MANIFEST).write_text('{"format": "something else"}')
+    with pytest.raises(StudyFolderError, match="not a study manifest"):
+        ResultStore.open(other, a, resume=True)
+
+
+def test_resuming_with_other_runs_is_refused(tmp_path: Path) -> None:
+    a = FakeStudy("a", 2)
+    started(tmp_path, a)
+    store = ResultStore.open(tmp_path, a, resume=True)
+
+    class Changed(FakePlan):
+        digest = "d2"
+
+    with pytest.raises(StudyFolderError, match="cannot resume: the study's runs differ"):
+        store.start(a, Changed(), {})
+
+
+def test_journals_keep_every_whole_line_and_drop_a_cut_one(tmp_path: Path) -> None:
+    store = started(tmp_path, FakeStudy("a", 2))
+    store = ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
+    store.append(3, {"i": 7, "row": {"x": 1.5}})
+    store.append(3, {"i": 8, "row": {"x": float("nan")}})
+    store.append(3, {"i": 7, "row": {"x": 99}})  # a retried run: the first arrival stays
+    path = store.task_dir(3) / JOURNAL
+    with open(path, "a") as fh:  # what a SIGKILL in the middle of a write leaves
+        fh.write('{"i": 9, "row": {"x"')
+    store.close()
+    got = read_journal(path)
+    assert sorted(got) == [7, 8] and got[7]["row"]["x"] == 1.5
+    again = ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
+    assert sorted(again.reopen_journal(3)) == [7, 8]
+    again.append(3, {"i": 9, "row": {"x": 2}})  # on a line of its own after the cut one
+    again.close()
+    assert sorted(read_journal(path)) == [7, 8, 9]
+
+
+def test_a_part_replaces_its_journal_atomically(tmp_path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    store = started(tmp_path, FakeStudy("a", 2))
+    store.append(0, {"i": 0})
+    store.finish_task(0, pa.table({"i": [0]}))
+    d = store.task_dir(0)
+    assert store.task_done(0) and not (d / JOURNAL).exists()
+    assert pq.read_table(d / "part-0.parquet").column("i").to_pylist() == [0]
+    assert not [n for n in os.listdir(d) if TMP_MARK in n]
+
+
+def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path: Path) -> None:
+    target = tmp_path / "t.csv"
+    target.write_text("old")
+
+    def boom(p: Path) -> None:
+        p.write_text("half")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError):
+        atomic_write(target, boom)
+    assert target.read_text() == "old" and os.listdir(tmp_path) == ["t.csv"]
