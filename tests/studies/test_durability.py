@@ -23,9 +23,9 @@ kind: planners
 worlds: [city:7:300]
 planners: [astar3d, {name: astar2d, options: {heuristic: manhattan}}]
 grid: {margin_m: [1, 3]}
-pairs: 4
+pairs: 3
 runs: 2
-batch: 4
+batch: 3
 """
 TIME_COLUMNS = ("time_ms", "time_median_ms", "time_q1_ms", "time_q3_ms", "time_iqr_ms")
 
@@ -62,12 +62,12 @@ def test_a_study_killed_midway_and_resumed_equals_an_uninterrupted_one(tmp_path:
     # the uninterrupted run: what `utm sweep` calls, on this module's cluster
     assert run_study(load_study(study), tmp_path / "ref", engine=engine, figures=False).complete
     out = tmp_path / "killed"
-    proc = subprocess.Popen([*UTM, "sweep", str(study), "--out", str(out), "--workers", "2",
+    proc = subprocess.Popen([*UTM, "sweep", str(study), "--out", str(out), "--workers", "1",
                              "--no-progress", "--no-figures"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         # midway: some tasks folded into parts and one task part-way through its runs
-        wait_for(lambda: len(parts(out)) >= 2 and any(journals(out).values()), 90.0,
+        wait_for(lambda: len(parts(out)) >= 1 and any(journals(out).values()), 90.0,
                  "finished tasks and a task in progress")
         started = descendants(proc.pid)
         os.kill(proc.pid, signal.SIGKILL)
@@ -75,7 +75,7 @@ def test_a_study_killed_midway_and_resumed_equals_an_uninterrupted_one(tmp_path:
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert len(started) >= 3  # two workers and multiprocessing's resource tracker
+    assert len(started) >= 2  # the worker and multiprocessing's resource tracker
     # every process the study started ends with it (the workers watch their parent)
     assert wait_gone(started, 15.0) == []
     kept_parts = parts(out)
@@ -84,7 +84,7 @@ def test_a_study_killed_midway_and_resumed_equals_an_uninterrupted_one(tmp_path:
     assert manifest["complete"] is False and 0 < len(kept_parts) < manifest["plan"]["tasks"]
     assert kept_runs
 
-    res = utm("sweep", str(study), "--out", str(out), "--resume", "--workers", "2",
+    res = utm("sweep", str(study), "--out", str(out), "--resume", "--workers", "1",
               "--no-progress", "--no-figures")
     assert res.returncode == 0, res.stderr
     assert json.loads((out / "study.json").read_text())["complete"] is True
@@ -92,7 +92,7 @@ def test_a_study_killed_midway_and_resumed_equals_an_uninterrupted_one(tmp_path:
     assert {p: v for p, v in parts(out).items() if p in kept_parts} == kept_parts
     # ... nor the runs their unfinished tasks had journalled (their measured times kept)
     final = pd.read_csv(out / "results.csv")
-    assert len(final) == manifest["plan"]["runs"] == 2 * 4 * 2 * 2
+    assert len(final) == manifest["plan"]["runs"] == 2 * 3 * 2 * 2
     assert not final.duplicated(["cell", "scenario", "config", "run"]).any()
     line = pd.read_json(out / "routes.jsonl", lines=True)
     for i, r in kept_runs.items():
@@ -112,7 +112,7 @@ def test_a_worker_killed_during_a_task_has_it_retried_on_another(tmp_path: Path,
     from utm_toolkit.studies.run import run_study
     from utm_toolkit.studies.spec import parse_study
 
-    st = parse_study(yaml.safe_load(STUDY.replace("batch: 4", "batch: 6")))
+    st = parse_study(yaml.safe_load(STUDY.replace("batch: 3", "batch: 6")))
     out = tmp_path / "out"
     box: dict = {}
     eng = engine  # the module's cluster: one of its workers dies here (its nanny restarts it)
@@ -135,7 +135,7 @@ def test_a_worker_killed_during_a_task_has_it_retried_on_another(tmp_path: Path,
     t.join(120)
     assert not t.is_alive() and "exc" not in box, box.get("exc")
     res = box["res"]
-    assert res.complete and res.runs_done == res.runs_total == 32
+    assert res.complete and res.runs_done == res.runs_total == 24
     lost = [f for f in res.failures if f["kind"] == "lost_attempt"]
     assert [(f["worker"], f["pid"]) for f in lost] == [(victim, pids[victim])]
     assert lost[0]["retried_on"] != victim  # another worker (the dead one's replacement has

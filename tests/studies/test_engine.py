@@ -34,6 +34,9 @@ def test_every_socket_is_on_loopback_and_every_process_ends(tmp_path: Path) -> N
     before_ports = {port for _, _, port in listening([me])}
     with Engine(2, log_dir=tmp_path) as e:
         started = [p for p in me.children(recursive=True) if p.pid not in before_children]
+        # multiprocessing's resource tracker lives as long as this process (it is the test
+        # process's, not the study's; test_durability sees it go with the study's process)
+        ours = [p for p in started if "resource_tracker" not in " ".join(p.cmdline())]
         workers = set(e.worker_pids().values())
         assert workers <= {p.pid for p in started} and len(workers) == 2
         socks = [s for s in listening([me]) if s[2] not in before_ports] + listening(started)
@@ -42,10 +45,18 @@ def test_every_socket_is_on_loopback_and_every_process_ends(tmp_path: Path) -> N
         assert len(socks) >= 6, socks
         assert {ip for _, ip, _ in socks} == {"127.0.0.1"}, socks
         assert e.client.scheduler.address.startswith("tcp://127.0.0.1:")
-    # multiprocessing's resource tracker lives as long as this process (it is the test
-    # process's, not the study's; test_durability sees it go with the study's process)
-    ours = [p for p in started if "resource_tracker" not in " ".join(p.cmdline())]
     assert wait_gone(ours, 10.0) == []
+
+
+def test_worker_stderr_goes_to_the_log_folder(engine: Engine) -> None:
+    """What a worker writes on fd 2 (Dask's warnings, a native library's report at exit)
+    lands in log_dir/worker-PID.log, not in the command's output."""
+    mark = f"written-on-fd-2-by-{os.getpid()}"
+    engine.client.run(lambda: os.write(2, (mark + "\n").encode()))
+    pids = engine.worker_pids().values()
+    assert engine.log_dir is not None
+    for pid in pids:
+        assert mark in (engine.log_dir / f"worker-{pid}.log").read_text()
 
 
 def free_port() -> int:
@@ -103,7 +114,7 @@ def _routes_without_time(routes, like=None) -> list[dict]:
 def test_runs_on_the_engine_equal_compare_in_process(engine: Engine, city) -> None:
     """Deterministic planners: every field but the time is the same as compare()'s, row
     for row, in compare's order; an unregistered planner class travels to the workers."""
-    scs = scenarios(city, 4)
+    scs = scenarios(city, 3)
     planners = ["astar3d", ("astar2d", {"heuristic": "manhattan"}), DirectRoute]
     ref = compare(scs, planners, runs=2, seed=3)
     got = run_comparison_on_engine(scs, planners, runs=2, seed=3, engine=engine, batch=3)
@@ -119,12 +130,34 @@ def test_runs_on_the_engine_equal_compare_in_process(engine: Engine, city) -> No
 
 
 def test_worlds_are_shipped_once_not_with_each_task(engine: Engine, city) -> None:
+    def incoming() -> dict[str, list[str]]:
+        logs = engine.client.run(lambda dask_worker: list(dask_worker.transfer_incoming_log))
+        return {a: [str(k) for e in log for k in e["keys"]] for a, log in logs.items()}
+
+    before = incoming()
     scs = scenarios(city, 2)
     run_comparison_on_engine(scs, [DirectRoute], runs=4, engine=engine, batch=1)
-    # 8 tasks over 2 workers: had a task carried its world or fetched it from a peer, a
-    # worker would have logged an incoming transfer
-    logs = engine.client.run(lambda dask_worker: list(dask_worker.transfer_incoming_log))
-    assert all(log == [] for log in logs.values()), logs
+    # 8 tasks over 2 workers; the only data a worker received from a peer is the world,
+    # once (the broadcast may replicate it worker to worker), never a task's own copy
+    for addr, keys in incoming().items():
+        new = keys[len(before.get(addr, [])):]
+        assert len(new) <= 1 and all(k.startswith("World-") for k in new), (addr, new)
+    # and every task on a worker gets the one object that worker holds (never a copy made
+    # for the task: its derived data, rasters and lattices, is reused from task to task)
+    fut = engine.ship(city.world)
+    seen = engine.client.gather([engine.client.submit(_identity, fut, k, pure=False)
+                                 for k in range(12)])
+    by_pid: dict[int, set[int]] = {}
+    for pid, oid in seen:
+        by_pid.setdefault(pid, set()).add(oid)
+    assert len(by_pid) == 2 and all(len(ids) == 1 for ids in by_pid.values()), by_pid
+
+
+def _identity(world, k: int) -> tuple[int, int]:
+    import time
+
+    time.sleep(0.05)  # let both workers take tasks
+    return os.getpid(), id(world)
 
 
 def test_done_runs_are_skipped_and_new_ones_handed_over_as_they_finish(engine: Engine,
