@@ -77,8 +77,9 @@ def format_study(res: Any) -> str:
     from .compare import format_summary
 
     s = res.summary
-    lines = [f"study {res.study.name}: {res.runs_total} runs on {res.engine.get('workers')} "
-             f"worker(s)"]
+    w = res.engine.get("workers")
+    lines = [f"study {res.study.name}: {res.runs_total} runs"
+             + (f" on {w} worker(s)" if w else ", every one finished before (tables rewritten)")]
     if isinstance(res.study, PlannerStudy):
         for cell in res.plan.cells:
             lines += ["", f"cell {cell.index:03d}: {cell.label}",

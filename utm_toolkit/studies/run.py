@@ -153,42 +153,35 @@ def run_study(study: PlannerStudy | TrafficStudy, out: str | os.PathLike[str], *
     """
     store = ResultStore.open(out, study, resume)
     outcome = Outcome()
+    info: Mapping[str, Any] = {"workers": 0}
     try:
         sources = [w.load() for w in study.worlds]
-        n_cfg = len(study.planners) if isinstance(study, PlannerStudy) else \
-            len(study.strategies)
         if isinstance(study, PlannerStudy):
             p_cells = planner_cells(study, sources)
-            n_runs = sum(len(c.pairs) for c in p_cells) * n_cfg * study.runs
+            n_runs = sum(len(c.pairs) for c in p_cells) * len(study.planners) * study.runs
         else:
             t_cells = traffic_cells(study)
-            n_runs = len(t_cells) * n_cfg * study.runs
-        with _engine(engine, workers, scheduler, connect_timeout_s,
-                     store.path / LOGS) as eng:
-            batch = store.batch or study.batch or auto_batch(study.kind, n_runs,
-                                                             eng.n_workers)
-            plan = (plan_planner_study(study, p_cells, batch)
-                    if isinstance(study, PlannerStudy)
-                    else plan_traffic_study(study, t_cells, batch))
-            store.start(study, plan, eng.describe())
-            todo = [t for t in plan.tasks if not store.task_done(t.id)]
-            sink = _StoreSink(store, plan, todo)
-            done_runs = n_runs - sum(len(t.runs) - len(sink.prior[t.id]) for t in todo)
-            shipped = {w: (eng.ship(sources[w].world),
-                           eng.ship(sources[w].grid) if isinstance(study, PlannerStudy)
-                           else None)
-                       for w in sorted({t.world for t in todo})}
-            jobs = []
-            for t in todo:
-                if isinstance(study, PlannerStudy):
-                    fn: Callable[..., Any] = run_planner_batch
-                    b: Any = _planner_batch(study, plan, t)
-                else:
-                    fn, b = run_traffic_batch, _traffic_batch(study, plan, t)
-                jobs.append(Job(t.id, fn, b, *shipped[t.world], len(t.runs)))
-            outcome = execute(eng, jobs, sink, total_runs=n_runs, done_runs=done_runs,
-                              progress=progress, desc=study.name)
-            info = eng.describe()
+            n_runs = len(t_cells) * len(study.strategies) * study.runs
+
+        def make_plan(batch: int) -> StudyPlan:
+            if isinstance(study, PlannerStudy):
+                return plan_planner_study(study, p_cells, batch)
+            return plan_traffic_study(study, t_cells, batch)
+
+        # The interrupted run's batching (or the study's own) plans without the engine: a
+        # resumed study with nothing left to run does not start one.
+        known = store.batch or study.batch
+        plan = make_plan(known) if known else None
+        if plan is not None and all(store.task_done(t.id) for t in plan.tasks):
+            store.start(study, plan, info)
+        else:
+            with _engine(engine, workers, scheduler, connect_timeout_s,
+                         store.path / LOGS) as eng:
+                if plan is None:
+                    plan = make_plan(auto_batch(study.kind, n_runs, eng.n_workers))
+                store.start(study, plan, eng.describe())
+                outcome = _execute_study(study, plan, store, sources, eng, n_runs, progress)
+                info = eng.describe()
     finally:
         store.close(tasks_done=len(store.parts()))
         store.discard_unstarted()
@@ -201,6 +194,28 @@ def run_study(study: PlannerStudy | TrafficStudy, out: str | os.PathLike[str], *
     done = sum(len(t.runs) for t in plan.tasks if store.task_done(t.id))
     return StudyResult(study, plan, store.path, complete, n_runs, done, results, summary,
                        tests, tuple(store.failures()), tuple(files), info, outcome)
+
+
+def _execute_study(study: Study, plan: StudyPlan, store: ResultStore, sources: Sequence[Any],
+                   eng: Engine, n_runs: int, progress: bool) -> Outcome:
+    """Ship the worlds the unfinished tasks need and run those tasks into the store."""
+    todo = [t for t in plan.tasks if not store.task_done(t.id)]
+    sink = _StoreSink(store, plan, todo)
+    done_runs = n_runs - sum(len(t.runs) - len(sink.prior[t.id]) for t in todo)
+    planners = isinstance(study, PlannerStudy)
+    shipped = {w: (eng.ship(sources[w].world), eng.ship(sources[w].grid) if planners else None)
+               for w in sorted({t.world for t in todo})}
+    jobs = []
+    for t in todo:
+        if isinstance(study, PlannerStudy):
+            fn: Callable[..., Any] = run_planner_batch
+            b: Any = _planner_batch(study, plan, t)
+        else:
+            assert isinstance(study, TrafficStudy)
+            fn, b = run_traffic_batch, _traffic_batch(study, plan, t)
+        jobs.append(Job(t.id, fn, b, *shipped[t.world], len(t.runs)))
+    return execute(eng, jobs, sink, total_runs=n_runs, done_runs=done_runs,
+                   progress=progress, desc=study.name)
 
 
 class _Shared:
