@@ -154,3 +154,39 @@ def test_a_worker_killed_during_a_task_has_it_retried_on_another(tmp_path: Path,
         strip = [{k: v for k, v in r.__dict__.items() if k != "time_ms"} for r in ref.rows]
         mine = [{k: v for k, v in r.__dict__.items() if k != "time_ms"} for r in got.rows]
         assert json.dumps(mine, default=str) == json.dumps(strip, default=str)
+
+
+def _deadly_class(target: tuple[float, float, float]) -> type:
+    """A planner that takes its worker process down with it on one pair, every time."""
+    from utm_toolkit.planners._template import DirectRoute
+
+    class DeadlyRoute(DirectRoute):
+        name = "deadly-test"
+
+        def plan(self, problem):
+            if problem.start == target:
+                os._exit(3)  # like a segfault in native code: no exception, no cleanup
+            return super().plan(problem)
+
+    return DeadlyRoute
+
+
+@pytest.mark.slow
+def test_a_task_whose_worker_always_dies_fails_after_bounded_retries(tmp_path: Path,
+                                                                     city) -> None:
+    from tests.studies.conftest import scenarios
+    from utm_toolkit.studies.engine import Engine, EngineError
+    from utm_toolkit.studies.run import run_comparison_on_engine
+
+    scs = scenarios(city, 3)
+    got: list[dict] = []
+    with Engine(1, log_dir=tmp_path, allowed_failures=1) as eng:
+        with pytest.raises(EngineError) as ei:
+            run_comparison_on_engine(scs, [_deadly_class(scs[1].start)], runs=1, engine=eng, batch=1,
+                                     on_run=got.append)
+        # the cluster is still usable: the nanny restarted the worker each time
+        wait_for(lambda: eng.n_workers == 1, 30.0, "the restarted worker")
+    assert str(ei.value) == ("1 of 3 tasks failed (task 1: its worker died 2 times while "
+                             "running it (Dask KilledWorker)); the runs finished before "
+                             "are kept")
+    assert sorted(r["scenario"] for r in got) == ["pair001", "pair003"]

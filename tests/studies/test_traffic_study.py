@@ -12,7 +12,7 @@ from utm_toolkit.studies.spec import parse_study
 
 DOC = {"study": "capacity", "kind": "traffic", "worlds": ["city:1:600"],
        "strategies": ["none", {"name": "deconflict", "options": {"hover": False}}],
-       "grid": {"flights": [6, 16], "separation": [30, 10], "margin_m": 2},
+       "grid": {"flights": [5, 12], "separation": [30, 10], "margin_m": 2},
        "demand": {"window_s": 240, "vertiports": 8}, "runs": 2, "seed": 3}
 
 
@@ -30,12 +30,12 @@ def test_a_traffic_study_equals_plan_traffic_and_draws_the_capacity_curve(
     # drawn with seed + run, as the study file's format says
     world = load_world("city:1:600")
     ports = place_vertiports(build_lattice(world, 2.0), 8, 3, 60.0)
-    demand = generate_demand(ports, 16, 240.0, 3 + 1, "uniform", {0: 0.8, 1: 0.15, 2: 0.05})
+    demand = generate_demand(ports, 12, 240.0, 3 + 1, "uniform", {0: 0.8, 1: 0.15, 2: 0.05})
     for label, name, opts in (("none", "none", {}),
                               ("deconflict[hover=False]", "deconflict", {"hover": False})):
         ref = plan_traffic(world, demand, name, (30.0, 10.0), margin_m=2.0,
                            strategy_options=opts).metrics
-        row = df[(df["flights"] == 16) & (df["config"] == label) & (df["run"] == 1)].iloc[0]
+        row = df[(df["flights"] == 12) & (df["config"] == label) & (df["run"] == 1)].iloc[0]
         for k in ("flights_requested", "flights_accepted", "conflict_pairs", "los_events",
                   "unmanaged_conflict_pairs", "intent_conflict_pairs"):
             assert row[k] == ref[k], (label, k)
@@ -46,7 +46,7 @@ def test_a_traffic_study_equals_plan_traffic_and_draws_the_capacity_curve(
     dec = df[df["strategy"] == "deconflict"]
     assert (dec["conflict_pairs"] == 0).all()
     s = res.summary.set_index(["flights", "config"])
-    assert s.loc[(16, "none"), "conflict_pairs_median"] >= s.loc[(6, "none"),
+    assert s.loc[(12, "none"), "conflict_pairs_median"] >= s.loc[(5, "none"),
                                                                  "conflict_pairs_median"]
     assert len(res.summary) == 2 * 2 and set(res.summary["runs"]) == {2}
     # paired tests between the strategies on the same demands (4 pairs: 2 levels x 2 runs)

@@ -22,6 +22,8 @@ Settings of the local cluster, and why:
   processes, and AORRTC plans in a forked child;
 - ``distributed.scheduler.allowed-failures``: a task whose worker dies is retried on another
   worker that many times, then reported failed (the study records it and goes on);
+  ``worker-saturation = 1``: a worker holds only the task it runs, so a task is never
+  counted against the death of a worker it was merely queued on;
 - worker stderr (Dask's warnings, OMPL's "nanobind: leaked" report at exit) goes to
   ``log_dir/worker-PID.log``, the scheduler's and nannies' logs to ``log_dir/engine.log``:
   the command's own output stays clean.
@@ -156,6 +158,9 @@ class Engine:
             stack.enter_context(dask.config.set({
                 "distributed.worker.daemon": False,
                 "distributed.scheduler.allowed-failures": self.allowed_failures,
+                # one task per worker thread at a time: a task queued behind one that kills
+                # its worker is not blamed (and retried) for that death
+                "distributed.scheduler.worker-saturation": 1.0,
                 # the study tracks its tasks itself; no "large graph" chatter
                 "distributed.admin.large-graph-warning-threshold": "1GB",
             }))
@@ -242,12 +247,26 @@ class Engine:
     def ship(self, obj: Any) -> Any:
         """Send ``obj`` (a World or a grid) to every worker once: a future that tasks take
         as an argument and find in their worker's memory; None stays None. The copy sent
-        carries none of the object's derived data (each worker derives its own)."""
+        carries none of the object's derived data (each worker derives its own).
+
+        The object travels as the result of a task that unpickles it (not as scattered
+        data): a worker that joins later fetches it from a peer, and should every worker
+        holding it die, Dask rebuilds it from the task instead of losing it (scattered data
+        would be lost, and every task needing it cancelled).
+        """
         if obj is None:
             return None
+        import pickle
+        import uuid
+
         from ..geometry.derived import detached
 
-        return self.client.scatter(detached(obj), broadcast=True, hash=False)
+        data = pickle.dumps(detached(obj), protocol=pickle.HIGHEST_PROTOCOL)
+        fut = self.client.submit(pickle.loads, data, pure=False,
+                                 key=f"{type(obj).__name__}-{uuid.uuid4().hex}")
+        fut.result()  # loaded once (a broken object fails here, not in every task)
+        self.client.replicate([fut])
+        return fut
 
     def worker_pids(self) -> dict[str, int]:
         """The workers' process ids, by address."""
