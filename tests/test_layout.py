@@ -29,8 +29,9 @@ RANKS = {
     "sim": 4,
     "viz": 5, "compare": 5,
     "paper": 6, "traffic": 6,
-    "cli": 7,
-    "demo": 8,
+    "studies": 7,
+    "cli": 8,
+    "demo": 9,
 }
 
 
@@ -169,4 +170,4 @@ def test_console_script_and_module_entry() -> None:
         assert r.returncode == 0, r.stderr
         listed = re.findall(r"^    (\S+)", r.stdout, flags=re.M)
         assert listed == ["plan", "planners", "reproduce-paper", "world", "regulations",
-                          "compare", "simulate", "view", "traffic"], cmd
+                          "compare", "simulate", "view", "traffic", "sweep"], cmd
