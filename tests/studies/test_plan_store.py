@@ -10,6 +10,7 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
+from utm_toolkit.errors import OutputError
 from utm_toolkit.geometry.loaders import load_source
 from utm_toolkit.studies.plan import (
     auto_batch,
@@ -203,6 +204,6 @@ def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path: Path) -> None:
         p.write_text("half")
         raise OSError("disk full")
 
-    with pytest.raises(OSError):
+    with pytest.raises(OutputError, match="study file .*t.csv: cannot write .*disk full"):
         atomic_write(target, boom)
     assert target.read_text() == "old" and os.listdir(tmp_path) == ["t.csv"]

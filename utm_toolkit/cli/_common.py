@@ -194,11 +194,11 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     return plan(problem, planner, smooth=args.smooth), problem
 
 
-def add_engine_arguments(p: argparse.ArgumentParser) -> None:
+def add_engine_arguments(p: argparse.ArgumentParser, default: str = "one per core") -> None:
     """``--workers N`` and ``--scheduler ADDR``: run on the study engine (`utm sweep`,
     `utm compare`); see :mod:`utm_toolkit.studies.engine`."""
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local worker processes on 127.0.0.1 (default: one per core)")
+                   help=f"local worker processes on 127.0.0.1 (default: {default})")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="use the running Dask cluster of this scheduler instead (start one "
                         "with `dask scheduler --host 127.0.0.1` and `dask worker ADDR`)")

@@ -9,7 +9,7 @@ from typing import Any
 
 from ..errors import InputError, Terminated
 from ..io.limits import MAX_MARGIN_M, MAX_PAIRS, MAX_RUNS, MAX_SEED, MAX_TIME_BUDGET_S
-from ._common import WORLD_HELP, add_airspace_argument, check_arg, load_source, split_option
+from ._common import WORLD_HELP, add_airspace_argument, add_engine_arguments, check_arg, load_source, split_option
 
 
 def parse_planner_list(text: str) -> list[tuple[str, dict[str, Any]]]:
@@ -51,6 +51,14 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         raise InputError("give --margin or --regulation, not both")
     if args.resume and args.overwrite:
         raise InputError("give --resume or --overwrite, not both")
+    on_engine = args.workers is not None or args.scheduler is not None
+    if on_engine:
+        from ..studies.engine import check_address, check_workers
+
+        check_workers(args.workers)
+        if args.scheduler is not None:
+            check_address(args.scheduler)
+        check_arg(args, "connect_timeout", 0.0, 600.0, lo_open=True, unit="s")
     margin = check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m") or 0.0
     check_arg(args, "time_budget", 0.0, MAX_TIME_BUDGET_S, lo_open=True, unit="s")
     runs = check_arg(args, "runs", 1, MAX_RUNS, integer=True)
@@ -93,9 +101,18 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     with folder:
         done = folder.start(spec, total)
         try:
-            result = compare(scenarios, specs, runs=runs, seed=args.seed,
-                             progress=not args.no_progress, smooth=args.smooth, done=done,
-                             on_run=folder.record)
+            if on_engine:
+                from ..studies.run import run_comparison_on_engine
+
+                result = run_comparison_on_engine(
+                    scenarios, specs, runs=runs, seed=args.seed, smooth=args.smooth,
+                    workers=args.workers, scheduler=args.scheduler,
+                    progress=not args.no_progress, done=done, on_run=folder.record,
+                    connect_timeout_s=args.connect_timeout)
+            else:
+                result = compare(scenarios, specs, runs=runs, seed=args.seed,
+                                 progress=not args.no_progress, smooth=args.smooth, done=done,
+                                 on_run=folder.record)
         except (KeyboardInterrupt, Terminated) as exc:
             exc.add_note(f"{folder.n_done} of {total} runs kept in "
                          f"{folder.path / 'routes.jsonl'}; the folder is marked incomplete "
@@ -164,6 +181,11 @@ def add(sub: argparse._SubParsersAction) -> None:
                         "planners, runs, seed...), skipping the runs it holds")
     p.add_argument("--overwrite", action="store_true",
                    help="replace the comparison in --out")
+    add_engine_arguments(p, default="in this process, one run at a time (the cleanest "
+                            "timing); with --workers N or --scheduler the runs go to the "
+                            "study engine (Dask on 127.0.0.1), like utm sweep")
+    p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+                   help="how long to wait for --scheduler (s, default 5)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_compare)

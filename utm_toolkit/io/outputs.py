@@ -108,7 +108,8 @@ def check_output_dir(path: str | os.PathLike[str], what: str, create: bool = Tru
     return P
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
+    """Sync a folder so a rename inside it is durable (best effort)."""
     # Makes the rename itself durable; some file systems do not support it (best effort).
     with contextlib.suppress(OSError):
         fd = os.open(folder, os.O_RDONLY)
@@ -153,7 +154,7 @@ def atomic_path(path: str | os.PathLike[str], what: str) -> Iterator[Path]:
     finally:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-    _fsync_dir(target.parent if str(target.parent) else Path("."))
+    fsync_dir(target.parent if str(target.parent) else Path("."))
 
 
 @contextmanager

@@ -32,7 +32,6 @@ import contextlib
 import datetime as _dt
 import json
 import os
-import secrets
 import shutil
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -40,6 +39,8 @@ from pathlib import Path
 from typing import IO, Any
 
 from ..errors import InputError
+from ..io.outputs import atomic_path, fsync_dir, temp_path
+from ..io.outputs import atomic_write as _atomic_bytes
 from .spec import FORMAT
 
 MANIFEST = "study.json"
@@ -51,7 +52,6 @@ JOURNAL = "_journal.jsonl"
 PART = "part-0.parquet"
 #: Journals are synced to disk at least this often (s); each line is flushed at once.
 SYNC_EVERY_S = 2.0
-TMP_MARK = ".tmp-"
 
 
 class StudyFolderError(InputError):
@@ -62,46 +62,22 @@ def _now() -> str:
     return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
 
 
-def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):  # not every file system can (best effort)
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def temp_beside(target: Path) -> Path:
-    """A fresh temporary name beside ``target``, keeping its suffix (writers pick the
-    format from it) and hidden from dataset readers."""
-    return target.with_name(f".{target.stem}{TMP_MARK}{os.getpid()}-{secrets.token_hex(4)}"
-                            f"{target.suffix}")
-
-
 def atomic_write(target: Path, write: Callable[[Path], Any]) -> Path:
-    """Write ``target`` through ``write(tmp_path)`` then rename it into place, so a reader
-    sees the old file or the whole new one, never a part (the file and the rename synced)."""
-    tmp = temp_beside(target)
-    try:
+    """Write ``target`` through ``write(tmp_path)`` then rename it into place (the input/output
+    layer's :func:`~utm_toolkit.io.outputs.atomic_path`): a reader sees the old file or the
+    whole new one, never a part."""
+    with atomic_path(target, "study file") as tmp:
         write(tmp)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    _fsync_dir(target.parent)
     return target
 
 
 def atomic_text(target: Path, text: str) -> Path:
-    return atomic_write(target, lambda p: p.write_text(text, encoding="utf-8"))
+    return _atomic_bytes(target, text, "study file")
 
 
 def atomic_dir(target: Path, fill: Callable[[Path], Any]) -> Path:
     """Fill a fresh temporary folder with ``fill(tmp)`` and put it in place of ``target``."""
-    tmp = temp_beside(target)
+    tmp = temp_path(target)
     tmp.mkdir()
     try:
         fill(tmp)
@@ -111,7 +87,7 @@ def atomic_dir(target: Path, fill: Callable[[Path], Any]) -> Path:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    _fsync_dir(target.parent)
+    fsync_dir(target.parent)
     return target
 
 
