@@ -6,7 +6,7 @@ are expected) under a root folder and returns the cases: the arguments of one ``
 invocation, the exit statuses it may end with, and optionally a fault (a file-size limit that
 makes writes fail like a full disk), a signal to send and a check of the files it leaves.
 
-Groups (``case["group"]``): ``map_yaml``, ``map_file``, ``levels``, ``pgm``, ``npy``,
+Groups (``case["group"]``): ``map_yaml``, ``map_file``, ``levels``, ``study``, ``pgm``, ``npy``,
 ``npy_sidecar``, ``npy_options``, ``sdf``, ``city``, ``cli_plan``, ``cli_simulate``,
 ``cli_compare``, ``cli_raster``, ``cli_view``, ``cli_paper``, ``routes``, ``flight``,
 ``pairs``, ``vehicle``, ``regulation``, ``output``, ``signal``, ``geodata`` (OpenStreetMap,
@@ -992,11 +992,51 @@ def _traffic_cases(b: _Builder) -> None:
               timeout_s=60.0, fsize=fsize, post="fault")
 
 
+_STUDY = """\
+study: corpus
+kind: planners
+worlds: [city:1:200]
+planners: [astar3d]
+grid: {margin_m: [2]}
+pairs: 2
+seed: 0
+"""
+
+
+def _study_cases(b: _Builder) -> None:
+    """`utm sweep` and `utm compare` on the engine: hostile study files and values, all
+    pointed at a scheduler that does not answer so no cluster starts (the valid file ends
+    in the one-line unreachable-scheduler error)."""
+    files = _yaml_file_variants(b, "study", _STUDY)
+    for key, vals in {"pairs": ["1e300", "-1", "0", "1" * 5000, "abc", "[]"],
+                      "seed": [".nan", "-5", "1e400"], "worlds": ["[]", "city:1:1e9", "7"],
+                      "planners": ["[]", "[rrtconect]", "[{name: astar3d, options: {x: 1}}]"],
+                      "grid": ["{}", "{margin_m: []}", "{margin_m: [1e300]}",
+                               "{airspace: [band:100,40]}"]}.items():
+        for i, val in enumerate(vals):
+            lines = [f"{key}: {val}" if ln.startswith(f"{key}:") else ln
+                     for ln in _STUDY.splitlines()]
+            files[f"{key}_{i}"] = b.put(f"study/{key}_{i}.yaml", "\n".join(lines) + "\n")
+    dead = ["--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1"]
+    for name, p in files.items():
+        b.add("study", ["sweep", str(p), "--out", f"sweep-{name}", *dead], expect=(2,),
+              timeout_s=60.0)
+    base = ["compare", "--world", "city:1:200", "--planners", "astar3d", "--pairs", "2",
+            "--no-figures", "--no-progress"]
+    for i, extra in enumerate([["--workers", "0"], ["--workers", "-3"], ["--workers", "1e9"],
+                               ["--workers", "100000"], ["--scheduler", "udp://x:1"],
+                               ["--scheduler", "tcp://127.0.0.1:99999"],
+                               ["--scheduler", "tcp://[::1"], dead,
+                               [*dead[:2], "--connect-timeout", "1e300"],
+                               [*dead[:2], "--connect-timeout", "nan"]]):
+        b.add("study", [*base, "--out", f"engine-{i}", *extra], expect=(2,), timeout_s=60.0)
+
+
 GROUPS: tuple[Callable[[_Builder], None], ...] = (
     _map_yaml_cases, _map_file_cases, _levels_cases, _pgm_cases, _npy_cases, _sdf_cases,
     _city_cases, _cli_cases, _routes_cases, _flight_cases, _pairs_cases, _vehicle_cases,
     _regulation_cases, _output_cases, _signal_cases, _geodata_cases, _export_cases,
-    _traffic_cases,
+    _traffic_cases, _study_cases,
 )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -153,9 +154,9 @@ def test_unregistered_names_keep_their_kind_and_list_the_valid_ones(tmp_path: Pa
 
 
 def test_unreadable_and_non_yaml_files(tmp_path: Path) -> None:
-    with pytest.raises(StudyFileError, match="cannot read"):
+    with pytest.raises(StudyFileError, match="missing.yaml: does not exist"):
         load_study(tmp_path / "missing.yaml")
-    with pytest.raises(StudyFileError, match=r"not valid YAML \(line 2\)"):
+    with pytest.raises(StudyFileError, match=r"not valid YAML at line 2"):
         load_study(write(tmp_path, "study: s\n  kind: [planners\n"))
     with pytest.raises(StudyFileError, match="expected a mapping"):
         load_study(write(tmp_path, "- a\n- b\n"))
@@ -180,3 +181,28 @@ def test_a_planner_that_cannot_honour_an_airspace_of_the_grid_is_refused() -> No
         assert parse_study(doc, "s.yaml").airspaces == ("levels",)
     finally:
         registry.unregister("levelsonly-test")
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"study: s\nkind: planners\nworlds: [caf\xe9]\n", r"is not UTF-8 text \(byte 0xe9"),
+    ("a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{chr(98 + i)}: &{chr(98 + i)} [" + ", ".join([f"*{chr(97 + i)}"] * 10) + "]\n"
+        for i in range(8)), "YAML expands to more than"),
+    ("a: " + "[" * 5000 + "]" * 5000 + "\n", "YAML nested deeper than|not valid YAML at line 1"),
+])
+def test_hostile_study_files_are_one_line_errors(tmp_path: Path, content: str | bytes,
+                                                 message: str) -> None:
+    f = tmp_path / "s.yaml"
+    f.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(StudyFileError, match=message) as info:
+        load_study(f)
+    assert "\n" not in str(info.value) and str(f) in str(info.value)
+
+
+def test_a_fifo_or_device_is_not_read(tmp_path: Path) -> None:
+    fifo = tmp_path / "s.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(StudyFileError, match="FIFO"):
+        load_study(fifo)
+    with pytest.raises(StudyFileError, match="expected a regular file|not a regular file"):
+        load_study("/dev/zero")

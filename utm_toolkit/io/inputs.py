@@ -39,6 +39,7 @@ MAX_BYTES: dict[str, int] = {
     "pairs file": 64 * MB,
     "goals file": 1 * MB,
     "demand file": 256 * MB,      # utm traffic --demand CSV
+    "study file": 1 * MB,         # utm sweep STUDY.yaml
     # geodata (geometry/loaders/_input.py): a file this large already needs many GB to load
     "OpenStreetMap file": 2 * GB,
     "GeoJSON file": 1 * GB,
@@ -289,9 +290,11 @@ def _check_yaml_events(text: str, where: str, max_depth: int, max_nodes: int,
 
 
 def parse_yaml(text: str, where: str, *, max_depth: int = MAX_DEPTH,
-               max_nodes: int = MAX_YAML_NODES, error: ErrorType = InputError) -> Any:
-    """Parse YAML safely (``SafeLoader``: plain data only) after checking its nesting
-    (``max_depth``) and its size with aliases expanded (``max_nodes``)."""
+               max_nodes: int = MAX_YAML_NODES, error: ErrorType = InputError,
+               loader: Any = None) -> Any:
+    """Parse YAML safely (``SafeLoader``: plain data only, or ``loader``, a subclass of it)
+    after checking its nesting (``max_depth``) and its size with aliases expanded
+    (``max_nodes``)."""
     import yaml
 
     def invalid(exc: BaseException) -> Exception:
@@ -305,7 +308,7 @@ def parse_yaml(text: str, where: str, *, max_depth: int = MAX_DEPTH,
     except yaml.YAMLError as exc:
         raise invalid(exc) from None
     try:
-        return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a safe loader
+        return yaml.load(text, Loader=loader or _yaml_loader())  # noqa: S506 - a safe loader
     except (yaml.YAMLError, ValueError, TypeError, OverflowError, RecursionError) as exc:
         raise invalid(exc) from None
 

@@ -220,22 +220,12 @@ def load_study(path: str | os.PathLike[str]) -> PlannerStudy | TrafficStudy:
         A planner, strategy, option or regulation that is not registered (file and key
         named, the valid names listed).
     """
-    import yaml
+    from ..io.inputs import parse_yaml, read_text
 
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise StudyFileError(f"study file {p}: not UTF-8 text") from None
-    except OSError as exc:
-        raise StudyFileError(f"study file {p}: cannot read ({exc.strerror or exc})") from None
-    try:
-        doc = yaml.load(text, Loader=_Loader.make())  # noqa: S506 (a SafeLoader subclass)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise StudyFileError(f"study file {p}: not valid YAML{where}: {problem}") from None
+    # the input layer: a regular file within 1 MB, UTF-8, no alias bomb, bounded nesting
+    text = read_text(p, "study file", error=StudyFileError)
+    doc = parse_yaml(text, f"study file {p}", loader=_Loader.make(), error=StudyFileError)
     return parse_study(doc, p)
 
 
