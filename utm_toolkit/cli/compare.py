@@ -9,7 +9,14 @@ from typing import Any
 
 from ..errors import InputError, Terminated
 from ..io.limits import MAX_MARGIN_M, MAX_PAIRS, MAX_RUNS, MAX_SEED, MAX_TIME_BUDGET_S
-from ._common import WORLD_HELP, add_airspace_argument, add_engine_arguments, check_arg, load_source, split_option
+from ._common import (
+    WORLD_HELP,
+    add_airspace_argument,
+    add_engine_arguments,
+    check_arg,
+    load_source,
+    split_option,
+)
 
 
 def parse_planner_list(text: str) -> list[tuple[str, dict[str, Any]]]:
