@@ -805,11 +805,11 @@ def _signal_cases(b: _Builder) -> None:
     long_cmds: dict[str, tuple[list[str], dict[str, Any]]] = {
         "compare": (["compare", "--world", "city:1", "--planners", "astar3d,astar2d",
                      "--pairs", "40", "--runs", "50", "--out", "cmp", "--no-progress"],
-                    {"when_lines": ["cmp/routes.jsonl", 3], "max_delay_s": 6.0}),
+                    {"when_lines": ["cmp/routes.jsonl", 3], "max_delay_s": 30.0}),
         "compare_ompl": (["compare", "--world", "city:1", "--planners", "rrtconnect,aorrtc",
                           "--pairs", "20", "--runs", "5", "--time-budget", "0.5", "--out",
                           "cmp", "--no-progress"],
-                         {"when_lines": ["cmp/routes.jsonl", 2], "max_delay_s": 8.0}),
+                         {"when_lines": ["cmp/routes.jsonl", 2], "max_delay_s": 30.0}),
         "simulate": (["simulate", "--start", "-97.5,97.5,0", "--goal", "-47.5,97.5,0",
                       "--dt", "0.002", "--out", "sim"], {"delay_s": 2.0}),
         "serve": (["view", "--world", "city:1"], {"delay_s": 3.0}),

@@ -135,8 +135,12 @@ def _post_ok(case: dict[str, Any], res: dict[str, Any]) -> str:
             return "interrupted compare folder is not marked incomplete"
         runs = folder / "routes.jsonl"
         lines = runs.read_text().splitlines() if runs.is_file() else []
-        if not lines:
-            return "interrupted compare kept no finished run"
+        # Every run finished when the signal went is kept (on a loaded machine the signal
+        # may go, after its maximum delay, before the first run ends: then none is owed).
+        owed = res.get("lines_at_signal") or 0
+        if len(lines) < owed:
+            return (f"interrupted compare kept {len(lines)} finished runs; {owed} were "
+                    "finished when it was signalled")
         try:
             for ln in lines:
                 json.loads(ln)

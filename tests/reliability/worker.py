@@ -137,6 +137,7 @@ def run_case(case: dict[str, Any], as_headroom: int = DEFAULT_AS_HEADROOM) -> di
     timeout = float(case.get("timeout_s", 30.0))
     sig = case.get("signal")  # {"signum": int, "delay_s": float, "when_lines": [file, n]}
     sent: int | None = None
+    lines_at_signal: int | None = None  # lines of the watched file when the signal went
     status: int | None = None
     rss = 0
     timed_out = False
@@ -154,6 +155,8 @@ def run_case(case: dict[str, Any], as_headroom: int = DEFAULT_AS_HEADROOM) -> di
                 ready = ready and _lines(os.path.join(case["cwd"], when[0])) >= int(when[1])
                 ready = ready or now >= float(sig.get("max_delay_s", timeout / 2))
             if ready:
+                if when is not None:
+                    lines_at_signal = _lines(os.path.join(case["cwd"], when[0]))
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, int(sig["signum"]))
                 sent = int(sig["signum"])
@@ -189,6 +192,7 @@ def run_case(case: dict[str, Any], as_headroom: int = DEFAULT_AS_HEADROOM) -> di
 
     return {"id": case["id"], "status": status, "timed_out": timed_out, "wall_s": wall,
             "maxrss_kb": rss, "signalled": sent, "orphans": orphans,
+            "lines_at_signal": lines_at_signal,
             "stdout": tail(out_path, 2000), "stderr": tail(err_path)}
 
 

@@ -12,6 +12,7 @@ import pytest
 
 from utm_toolkit.errors import OutputError
 from utm_toolkit.geometry.loaders import load_source
+from utm_toolkit.io.outputs import TMP_MARK
 from utm_toolkit.studies.plan import (
     auto_batch,
     plan_planner_study,
@@ -23,7 +24,6 @@ from utm_toolkit.studies.spec import parse_study
 from utm_toolkit.studies.store import (
     JOURNAL,
     MANIFEST,
-    TMP_MARK,
     ResultStore,
     StudyFolderError,
     atomic_write,
