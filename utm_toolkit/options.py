@@ -48,8 +48,8 @@ class Option:
                 num = float(value)
             except (TypeError, ValueError):
                 raise InputError(f"{where}: expected {self.type.__name__}, got {value!r}") from None
-            if math.isnan(num):
-                raise InputError(f"{where}: expected {self.type.__name__}, got NaN")
+            if not math.isfinite(num):  # int(inf) would raise OverflowError
+                raise InputError(f"{where}: expected a finite {self.type.__name__}, got {num}")
             if self.type is int:
                 if num != int(num):
                     raise InputError(f"{where}: expected an integer, got {value!r}")

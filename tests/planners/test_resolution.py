@@ -43,7 +43,7 @@ def test_the_default_resolution_is_one_metre_whatever_the_size() -> None:
 def test_a_request_that_does_not_fit_names_the_estimate_and_the_resolution_that_fits(
         monkeypatch: pytest.MonkeyPatch) -> None:
     w = _wide_world(5000.0)
-    monkeypatch.setenv("UTM_MEMORY_LIMIT_GB", "1.5")
+    monkeypatch.setenv("UTM_MEMORY_LIMIT", "1.5G")
     need = planning_bytes(w, 1.0, 7)
     assert need == pytest.approx(25e6 * (7 * 13.0 + 24.0))  # 2.9 GB
     with pytest.raises(ResourceError) as e:
@@ -55,7 +55,7 @@ def test_a_request_that_does_not_fit_names_the_estimate_and_the_resolution_that_
     assert planning_bytes(w, fit, 7) <= 1.5e9 < planning_bytes(w, fit - 0.1, 7)
     check_planning_fits(w, fit, 7)  # the suggestion fits
     # the planner refuses before rasterising anything (2 levels: 1.25 GB)
-    monkeypatch.setenv("UTM_MEMORY_LIMIT_GB", "1.0")
+    monkeypatch.setenv("UTM_MEMORY_LIMIT", "1G")
     p = Problem((5, 5, 0), (4990, 4990, 0), world=w, margin_m=3.0)
     with pytest.raises(ResourceError, match=r"--resolution \d"):
         make_planner("astar3d").plan(p)
@@ -70,7 +70,7 @@ def test_cli_resolution_applies_to_world_sources(monkeypatch: pytest.MonkeyPatch
     assert out["status"] == "solved"
     assert main([*base, "--resolution", "2", "--planner", "astar2d"]) == 0
     assert json.loads(capsys.readouterr().out)["status"] == "solved"
-    monkeypatch.setenv("UTM_MEMORY_LIMIT_GB", "0.01")
+    monkeypatch.setenv("UTM_MEMORY_LIMIT", "0.01G")
     assert main([*base, "--resolution", "0.25"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "GB" in err and "--resolution" in err

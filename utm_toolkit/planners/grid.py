@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import PlanningError
 from ..geometry.clearance import TOL_M
-from ..geometry.grid import MEMORY_LIMIT_BYTES, OccupancyGrid, check_allocation
+from ..geometry.grid import OccupancyGrid, check_allocation
 from .base import (
     DEFAULT_LEVELS,
     NO_PATH,
@@ -114,24 +114,12 @@ def auto_resolution(world: World | None = None) -> float:
 
 
 def memory_limit_bytes() -> float:
-    """What the toolkit allows itself for one planning grid and its lattice (bytes): the
-    ``UTM_MEMORY_LIMIT_GB`` environment variable, else 3/4 of the machine's physical memory
-    (at most :data:`~utm_toolkit.geometry.grid.MEMORY_LIMIT_BYTES`)."""
-    import os
+    """What one planning grid and its lattice may take (bytes): the toolkit's memory budget
+    (:func:`utm_toolkit.io.limits.memory_budget`: ``UTM_MEMORY_LIMIT``, 8 GB, at most 80 % of
+    the physical memory and of what ``ulimit -v`` leaves)."""
+    from ..io.limits import memory_budget
 
-    env = os.environ.get("UTM_MEMORY_LIMIT_GB", "").strip()
-    if env:
-        try:
-            v = float(env)
-        except ValueError:
-            raise PlanningError(f"UTM_MEMORY_LIMIT_GB={env!r}: expected a number of GB") from None
-        if v > 0:
-            return v * 1e9
-    try:
-        phys = float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
-        phys = float(MEMORY_LIMIT_BYTES)
-    return min(float(MEMORY_LIMIT_BYTES), 0.75 * phys)
+    return memory_budget()
 
 
 def planning_bytes(world: World, resolution_m: float, n_levels: int, *, three_d: bool = True,
@@ -169,7 +157,7 @@ def check_planning_fits(world: World, resolution_m: float, n_levels: int, *,
     raise ResourceError(
         f"{name}: planning at {resolution_m:g} m cells on {n_levels} levels needs about "
         f"{need / 1e9:.1f} GB, more than the {limit / 1e9:.1f} GB allowed "
-        f"(UTM_MEMORY_LIMIT_GB); --resolution {fit:g} would fit (about "
+        f"(UTM_MEMORY_LIMIT); --resolution {fit:g} would fit (about "
         f"{planning_bytes(world, fit, n_levels, three_d=three_d, groups=groups) / 1e9:.1f} GB)")
 
 
