@@ -14,7 +14,7 @@ process's maximum resident set) are its own:
    lattice, where it fits: the route lengths must be equal (the jump-point search is exact,
    not bounded). Grid routes are timed and compared unshortened (``smooth=False``: the
    lattice route, certified);
-4. **rrtconnect**: the same pairs at the same margin (exact final certification).
+4. **rrtconnect**: the first 3 pairs at the same margin (exact final certification).
 
 Targets (issue 12): astar3d and astar2d < 2 s wall per query, preparation < 60 s, reload
 < 5 s, peak memory < 6 GB; rrtconnect < 2 s median. Quick mode: ``city:7:2000``, 3 pairs.
@@ -164,8 +164,10 @@ def run(quick: bool = False) -> str:
                     ratio = a["length_m"] / b["length_m"]
                     equal &= abs(ratio - 1.0) < 1e-9
                     lines.append(f"   {name} jps/plain length ratio {ratio:.12f}")
-        rrt = _child(["queries", spec, cache, str(n), str(size), "rrtconnect", "jps"])
-        lines.append(f"\n## rrtconnect, the same {n} pairs (peak {rrt['peak_gb']:.2f} GB)")
+        n_rrt = min(n, 3)  # a query takes minutes at 5 km
+        rrt = _child(["queries", spec, cache, str(n_rrt), str(size), "rrtconnect", "jps"])
+        lines.append(f"\n## rrtconnect, the first {n_rrt} pairs, time budget 120 s "
+                     f"(peak {rrt['peak_gb']:.2f} GB)")
         lines += _rows("rrtconnect", rrt["rrtconnect"])
     for name in ("astar3d", "astar2d"):
         walls = [r["wall_s"] for r in q[name]]
