@@ -46,7 +46,7 @@ def main() -> int:
         ["compare", "--world", world, "--planners", "astar2d,astar3d:heuristic=octile,"
          "thetastar,rrtconnect,bitstar", "--pairs", "4", "--runs", "2", "--seed", "1",
          "--margin", "3", "--time-budget", "1", "--out", str(out / "compare"),
-         "--no-progress"],
+         "--overwrite", "--no-progress"],  # the demo owns out/demo: a rerun replaces it
         ["view", "--world", world, "--routes", str(out / "flight" / "route.json"),
          "--flight", str(out / "flight" / "trajectory.csv"), "--margin", "3",
          "--html", str(out / "scene.html"), "--png", str(out / "scene.png")],
