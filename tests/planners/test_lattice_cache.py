@@ -116,6 +116,14 @@ def test_a_stale_file_is_rebuilt(tmp_path: Path) -> None:
 
     _damage_and_replan(tmp_path, old_version, "stale")
 
+    def other_code(f: Path) -> None:  # written by another version of the lattice code
+        data = f.read_bytes()
+        code = lc.code_digest().encode()
+        assert code in data
+        f.write_bytes(data.replace(code, b"0" * len(code), 1))
+
+    _damage_and_replan(tmp_path, other_code, "stale")
+
     # another world's file under this world's name (e.g. a copied cache directory)
     other = tmp_path / "other"
     _plan(other, seed=4)

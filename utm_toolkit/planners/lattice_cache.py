@@ -3,11 +3,12 @@
 
 One file per (world, settings): a JSON header (magic, format version, the key fields, each
 array's dtype, shape, offset and CRC-32) and the arrays' raw bytes. A file whose header does
-not parse, whose version or key differs (another world, margin, resolution, levels, protocol,
-code version), whose size is not what the header says (truncated) or whose checksums fail
-(corrupt) is not used: the lattice is rebuilt and the file rewritten. Files are written to a
-temporary name and renamed, so a crash leaves no half file under the real name. A cache
-directory that cannot be created or written gives one warning and no cache.
+not parse, whose version or key differs (another world, margin, resolution, levels,
+protocol, or another version of the code that prepares lattices), whose size is not what the
+header says (truncated) or whose checksums fail (corrupt) is not used: the lattice is
+rebuilt and the file rewritten. Files are written to a temporary name and renamed, so a
+crash leaves no half file under the real name. A cache directory that cannot be created or
+written gives one warning and no cache.
 
 The directory is the planner option ``cache_dir``, else ``$UTM_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/utm-toolkit`` (``~/.cache/utm-toolkit``); ``off`` disables it. Only
@@ -41,6 +42,29 @@ MAGIC = b"UTMLAT01"
 #: Lattices with fewer nodes are not cached.
 MIN_NODES = 4_000_000
 _LEN = struct.Struct("<Q")
+
+
+#: The modules whose code decides what a prepared lattice holds: a change to any of them makes
+#: every file written before it stale.
+_CODE = ("geometry/raster.py", "geometry/grid.py", "geometry/_edt.py", "geometry/clearance.py",
+         "planners/grid.py", "planners/_jps_core.py", "planners/astar_grid.py",
+         "planners/lattice_cache.py")
+_CODE_DIGEST: str | None = None
+
+
+def code_digest() -> str:
+    """The package version and a digest of the sources in :data:`_CODE`."""
+    global _CODE_DIGEST
+    if _CODE_DIGEST is None:
+        h = hashlib.sha256(__version__.encode())
+        root = Path(__file__).resolve().parent.parent
+        for rel in _CODE:
+            try:
+                h.update((root / rel).read_bytes())
+            except OSError:  # pragma: no cover - a zipped or stripped install
+                h.update(rel.encode())
+        _CODE_DIGEST = f"{__version__}+{h.hexdigest()[:16]}"
+    return _CODE_DIGEST
 
 
 class CacheWarning(UserWarning):
@@ -125,7 +149,7 @@ def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
                         "offset": offset, "nbytes": int(a.nbytes),
                         "crc32": zlib.crc32(_raw(a))})
         offset += int(a.nbytes)
-    header = json.dumps({"version": FORMAT_VERSION, "code": __version__,
+    header = json.dumps({"version": FORMAT_VERSION, "code": code_digest(),
                          "key": key_text(fields), "arrays": entries, "meta": meta,
                          "data_bytes": offset}).encode()
     tmp = None
@@ -185,9 +209,9 @@ def _check(f: Any, path: Path, fields: dict[str, Any]
         data_bytes = int(header["data_bytes"])
     except (ValueError, KeyError, TypeError):
         return "unreadable header (corrupt or truncated)"
-    if header.get("version") != FORMAT_VERSION or header.get("code") != __version__:
-        return (f"written by format {header.get('version')} / version {header.get('code')} "
-                f"(stale: this is format {FORMAT_VERSION} / {__version__})")
+    if header.get("version") != FORMAT_VERSION or header.get("code") != code_digest():
+        return (f"written by format {header.get('version')} / code {header.get('code')} "
+                f"(stale: this is format {FORMAT_VERSION} / {code_digest()})")
     if header.get("key") != key_text(fields):
         return "another world or other settings (stale)"
     start = len(MAGIC) + _LEN.size + n
