@@ -4,6 +4,8 @@ truncated or corrupt, skipped with a warning when the directory cannot be writte
 from __future__ import annotations
 
 import json
+import os
+import time
 import warnings
 from pathlib import Path
 
@@ -155,3 +157,15 @@ def test_the_cache_can_be_turned_off(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert lc.cache_dir("") == tmp_path
     _plan("")
     assert len(_files(tmp_path)) == 1
+
+
+def test_the_least_recently_used_files_are_evicted(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(lc, "MAX_FILES", 2)
+    _plan(tmp_path, margin=3.0)
+    first = _files(tmp_path)
+    _plan(tmp_path, margin=4.0)
+    os.utime(first[0], (time.time() + 10, time.time() + 10))  # used again, most recently
+    _plan(tmp_path, margin=5.0)
+    left = _files(tmp_path)
+    assert len(left) == 2 and first[0] in left

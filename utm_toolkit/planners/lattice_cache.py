@@ -41,6 +41,9 @@ FORMAT_VERSION = 1
 MAGIC = b"UTMLAT01"
 #: Lattices with fewer nodes are not cached.
 MIN_NODES = 4_000_000
+#: Files kept per cache directory, least recently used first out (a 5 km city at 1 m is
+#: about 0.6 GB for astar3d, 0.26 GB for astar2d).
+MAX_FILES = 8
 _LEN = struct.Struct("<Q")
 
 
@@ -163,6 +166,7 @@ def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
             for a in arrays.values():
                 f.write(_raw(a))
         os.replace(tmp, path)
+        _evict(path.parent, keep=path)
         return True
     except OSError as e:
         if tmp is not None:
@@ -171,6 +175,19 @@ def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
         warnings.warn(f"lattice cache {path.parent}: cannot write ({e.strerror or e}); "
                       "planning without a cache", CacheWarning, stacklevel=3)
         return False
+
+
+def _evict(directory: Path, keep: Path) -> None:
+    """Remove the least recently used files beyond :data:`MAX_FILES` (never ``keep``)."""
+    try:
+        files = sorted(directory.glob("lattice-*.bin"), key=lambda f: f.stat().st_mtime,
+                       reverse=True)
+    except OSError:
+        return
+    extra = [f for f in files if f != keep][max(MAX_FILES - 1, 0):]
+    for f in extra:
+        with contextlib.suppress(OSError):
+            f.unlink()
 
 
 def load(path: Path, fields: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
@@ -186,11 +203,13 @@ def load(path: Path, fields: dict[str, Any]) -> tuple[dict[str, np.ndarray], dic
         return None
     with f:
         why = _check(f, path, fields)
-        if isinstance(why, str):
-            warnings.warn(f"lattice cache {path.name}: {why}; rebuilding it", CacheWarning,
-                          stacklevel=3)
-            return None
-        return why
+    if isinstance(why, str):
+        warnings.warn(f"lattice cache {path.name}: {why}; rebuilding it", CacheWarning,
+                      stacklevel=3)
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(path)  # recently used: evicted last
+    return why
 
 
 def _check(f: Any, path: Path, fields: dict[str, Any]
