@@ -72,7 +72,9 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-budget", type=float, default=10.0, metavar="S",
                    help="planning time budget (s, default 10)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--resolution", type=float, help=".npy grids: cell size (m)")
+    p.add_argument("--resolution", type=float, metavar="M",
+                   help="cell size (m) of the grid planners' raster of any world (default 1); "
+                   ".npy grids: their cell size")
     p.add_argument("--origin", metavar="X,Y", help=".npy grids: world position of cell (0,0)")
     p.add_argument("--levels", metavar="A:B:STEP|A,B,..",
                    help=".npy grids and geodata: level altitudes (m)")
@@ -180,9 +182,19 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     check_plan_args(args)
     start = parse_point(args.start, "--start")
     goal = parse_point(args.goal, "--goal")
-    planner = make_planner(args.planner, **planner_options(args))
+    opts = planner_options(args)
+    res = getattr(args, "resolution", None)
+    grid_planner = _is_grid_planner(args.planner)
+    if res is not None and grid_planner:
+        opts.setdefault("resolution_m", res)
+    planner = make_planner(args.planner, **opts)
     airspace = Airspace.parse(args.airspace)  # before the (slow) world load
     source = load_source(args)
+    if res is not None and grid_planner and source.grid is not None and \
+            abs(source.grid.resolution - res) > 1e-9:
+        raise InputError(f"--resolution {res:g}: {source.name} is a grid of "
+                         f"{source.grid.resolution:g} m cells (its own metadata); omit "
+                         "--resolution or give that value")
     margin = 0.0 if args.margin is None else args.margin
     if getattr(args, "geojson", None) and (source.world is None or source.world.georef is None):
         from ..geometry.export import _need_georef
@@ -202,3 +214,15 @@ def add_engine_arguments(p: argparse.ArgumentParser, default: str = "one per cor
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="use the running Dask cluster of this scheduler instead (start one "
                         "with `dask scheduler --host 127.0.0.1` and `dask worker ADDR`)")
+
+
+def _is_grid_planner(name: str) -> bool:
+    """Whether the planner ``name`` rasterises the world (``--resolution`` is its cell size)."""
+    from ..planners.grid import GridPlanner
+    from ..planners.registry import get_planner_class
+
+    try:
+        cls = get_planner_class(name)
+    except Exception:  # an unknown name: make_planner reports it
+        return False
+    return isinstance(cls, type) and issubclass(cls, GridPlanner)

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -76,6 +76,10 @@ BAND_LEVELS = 25
 #: cannot take it.
 NEARBY_NODES = 8
 
+#: Above this many cells per level, terminals check a point's column exactly against the
+#: World instead of computing the grid's column mask (a distance transform of every level).
+COLUMN_MASK_MAX_CELLS = 1_000_000
+
 #: Options every grid planner has (a subclass appends its own).
 GRID_OPTIONS: tuple[Option, ...] = (
     Option("reduce", int, 1, "group K x K cells into one before searching (any occupied -> "
@@ -85,8 +89,12 @@ GRID_OPTIONS: tuple[Option, ...] = (
            "instead of the margin, no clearance guarantee; -1 = off (use the margin)",
            min=-1, max=10000),
     Option("resolution_m", float, 0.0,
-           "cell size when rasterising a World (0 = automatic: 1 m, coarser for large "
-           "worlds)", min=0.0, max=1000.0),
+           "cell size when rasterising a World (0 = the default, 1 m; never coarsened: a "
+           "request that does not fit the memory is refused with the resolution that fits)",
+           min=0.0, max=1000.0),
+    Option("cache_dir", str, "",
+           "directory of the disk cache of large prepared lattices ('' = $UTM_CACHE_DIR or "
+           "~/.cache/utm-toolkit; 'off' = no cache)"),
     Option("band_step_m", float, 0.0,
            "vertical spacing (m) of the lattice in band airspace (0 = automatic: the band's "
            f"height / {BAND_LEVELS - 1}, at least one cell)", min=0.0, max=1000.0),
@@ -94,11 +102,63 @@ GRID_OPTIONS: tuple[Option, ...] = (
 
 
 # ============================================================================ rasters
-def auto_resolution(world: World) -> float:
-    """Cell size (m) for rasterising a world: 1 m, coarser so a level stays near 1M cells."""
+#: Cell size (m) of a World's planning raster unless the user asks for another.
+DEFAULT_RESOLUTION_M = 1.0
+
+
+def auto_resolution(world: World | None = None) -> float:
+    """The cell size (m) used when none is asked for: :data:`DEFAULT_RESOLUTION_M`, for every
+    world (no silent coarsening: a world too large for it is refused by
+    :func:`check_planning_fits` with the resolution that would fit)."""
+    return DEFAULT_RESOLUTION_M
+
+
+def memory_limit_bytes() -> float:
+    """What one planning grid and its lattice may take (bytes): the toolkit's memory budget
+    (:func:`utm_toolkit.io.limits.memory_budget`: ``UTM_MEMORY_LIMIT``, 8 GB, at most 80 % of
+    the physical memory and of what ``ulimit -v`` leaves)."""
+    from ..io.limits import memory_budget
+
+    return memory_budget()
+
+
+def planning_bytes(world: World, resolution_m: float, n_levels: int, *, three_d: bool = True,
+                   groups: int = 1) -> float:
+    """Estimated peak memory (bytes) of rasterising ``world`` at ``resolution_m`` on
+    ``n_levels`` levels and preparing its lattice (the search's own memory included).
+
+    Per level and cell: the occupancy (1 byte) and its obstacle altitudes (2 float32) per
+    group of obstacles sharing a margin, the node and level-change restrictions (2 bytes),
+    the search's bit planes (about 2 bytes with the 3D event planes); per cell of one level
+    the transient arrays of the distance transform (3 float64)."""
     xmin, ymin, _, xmax, ymax, _ = world.bounds
-    area = max((xmax - xmin) * (ymax - ymin), 1.0)
-    return max(1.0, math.ceil(math.sqrt(area / 1.0e6) * 2) / 2)
+    nx = max(1, int(math.ceil((xmax - xmin) / resolution_m - 1e-9)))
+    ny = max(1, int(math.ceil((ymax - ymin) / resolution_m - 1e-9)))
+    n = float(nx) * float(ny)
+    per_node = 9.0 * max(1, groups) + 2.0 + (2.0 if three_d else 0.5)
+    return n * (n_levels * per_node + 24.0)
+
+
+def check_planning_fits(world: World, resolution_m: float, n_levels: int, *,
+                        three_d: bool = True, groups: int = 1, what: str = "") -> None:
+    """Refuse, in one line with the estimate and the finest resolution that fits, a planning
+    grid of ``world`` too large for :func:`memory_limit_bytes`."""
+    from ..errors import ResourceError
+
+    limit = memory_limit_bytes()
+    need = planning_bytes(world, resolution_m, n_levels, three_d=three_d, groups=groups)
+    if need <= limit:
+        return
+    fit = resolution_m * math.sqrt(need / limit)
+    fit = math.ceil(fit * 10.0) / 10.0
+    while planning_bytes(world, fit, n_levels, three_d=three_d, groups=groups) > limit:
+        fit = round(fit + 0.1, 1)
+    name = what or world.source or "the world"
+    raise ResourceError(
+        f"{name}: planning at {resolution_m:g} m cells on {n_levels} levels needs about "
+        f"{need / 1e9:.1f} GB, more than the {limit / 1e9:.1f} GB allowed "
+        f"(UTM_MEMORY_LIMIT); --resolution {fit:g} would fit (about "
+        f"{planning_bytes(world, fit, n_levels, three_d=three_d, groups=groups) / 1e9:.1f} GB)")
 
 
 def band_levels(air: Airspace, step_m: float, cell_m: float) -> tuple[float, ...]:
@@ -124,7 +184,7 @@ def planning_grid(world: World, resolution_m: float = 0.0, *, paper: bool = Fals
     from ..geometry.derived import derived
     from ..geometry.raster import rasterize
 
-    res = float(resolution_m) if resolution_m > 0 else auto_resolution(world)
+    res = float(resolution_m) if resolution_m > 0 else DEFAULT_RESOLUTION_M
     lv = tuple(levels) if levels else (tuple(world.levels) or DEFAULT_LEVELS)
     vertical = "section" if paper else "band"
     return derived(world, "planning-grid", (res, lv, vertical),
@@ -261,6 +321,42 @@ def prepare_lattice(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
                    certified, float(margin), int(paper_inflation), ms, comps)
 
 
+def _lattice_arrays(lat: Lattice) -> dict[str, np.ndarray]:
+    """What the disk cache keeps of a lattice: restrictions and the occupancy (bit-packed)."""
+    return {"blocked": lat.blocked, "between": lat.between,
+            "occupancy": np.packbits(lat.grid.data.reshape(-1))}
+
+
+def _lattice_meta(lat: Lattice) -> dict[str, Any]:
+    g = lat.grid
+    return {"shape": list(g.shape), "resolution": g.resolution, "origin": list(g.origin),
+            "levels": list(g.levels), "source": g.source, "vertical": g.vertical,
+            "reduce_factor": g.reduce_factor, "reduce_padding": list(g.reduce_padding),
+            "certified": lat.certified, "margin_m": lat.margin_m,
+            "paper_inflation": lat.paper_inflation,
+            "component_margins": [m for _, m in lat.components]}
+
+
+def _lattice_from_arrays(arrays: dict[str, np.ndarray], meta: dict[str, Any],
+                         ms: float) -> Lattice:
+    """A lattice reloaded from the disk cache. Its occupancy has no per-cell obstacle
+    altitudes (so its column masks are the conservative band ones; terminals then rely on
+    the exact checks against the World, as they do wherever the grid refuses)."""
+    shape = tuple(int(v) for v in meta["shape"])
+    n = shape[0] * shape[1] * shape[2]
+    occ = np.unpackbits(arrays["occupancy"], count=n).reshape(shape).astype(bool)
+    grid = OccupancyGrid(occ, float(meta["resolution"]), tuple(meta["origin"]),
+                         tuple(float(v) for v in meta["levels"]), source=str(meta["source"]),
+                         vertical=str(meta["vertical"]), reduce_factor=int(meta["reduce_factor"]),
+                         reduce_padding=tuple(meta["reduce_padding"]))
+    blocked, between = arrays["blocked"], arrays["between"]
+    if blocked.shape != shape or blocked.dtype != np.uint8 or between.dtype != np.uint8:
+        raise ValueError("restriction arrays do not match the grid")
+    margins = meta["component_margins"]
+    return Lattice(grid, blocked, between, bool(meta["certified"]), float(meta["margin_m"]),
+                   int(meta["paper_inflation"]), ms, tuple((grid, float(m)) for m in margins))
+
+
 # ============================================================================ queries
 @dataclass(frozen=True)
 class Terminal:
@@ -288,6 +384,9 @@ class GridQuery:
     goals: tuple[Terminal, ...]
     three_d: bool
     deadline: float  # time.perf_counter() value at which the budget runs out
+    #: a route no shorter than this (m, legs included) is of no use (2D: the best level's so
+    #: far); a kernel may stop early and return no route once it knows it cannot beat it
+    bound: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -366,18 +465,109 @@ class GridPlanner(BasePlanner):
             return derived(grid, "band-levels", keep, lambda: grid.select_levels(idx))
         world = problem.world
         assert world is not None
+        levels = self._world_levels(problem)
+        model = problem.clearance
+        groups = 1 if (paper or model is None or model.uniform) else 1 + len(model.groups)
+        check_planning_fits(world, self.resolution_m, len(levels), three_d=self.three_d,
+                            groups=groups)
+        return planning_grid(world, self.resolution_m, paper=paper, levels=levels)
+
+    def _world_levels(self, problem: Problem) -> tuple[float, ...]:
+        """The levels a World is rasterised at in the problem's airspace."""
+        air = problem.space
+        world = problem.world
+        assert world is not None
         if air.kind == "levels":
-            levels = air.levels_within(world.levels)
-        else:
-            if paper:
-                raise PlanningError("the paper's protocol plans on the flight levels; it "
-                                    f"cannot honour airspace {air}")
-            cell = self.config["resolution_m"] or auto_resolution(world)
-            levels = band_levels(air, self.config["band_step_m"], cell)
-        return planning_grid(world, self.config["resolution_m"], paper=paper, levels=levels)
+            return tuple(air.levels_within(world.levels))
+        if self.config["paper_inflation"] >= 0:
+            raise PlanningError("the paper's protocol plans on the flight levels; it "
+                                f"cannot honour airspace {air}")
+        return tuple(band_levels(air, self.config["band_step_m"], self.resolution_m))
+
+    @property
+    def resolution_m(self) -> float:
+        """The cell size (m) this planner rasterises a World at (the option, default 1 m)."""
+        return float(self.config["resolution_m"]) or DEFAULT_RESOLUTION_M
 
     def prepare(self, problem: Problem) -> Lattice:
-        """The problem's lattice, built once per grid and settings (cached on the grid)."""
+        """The problem's lattice, built once per grid and settings (cached on the grid; a
+        large World's also on disk, see :mod:`.lattice_cache`)."""
+        fields = self._cache_fields(problem)
+        if fields is not None:
+            from .lattice_cache import key_text
+
+            assert problem.world is not None
+            return self.derived(problem.world, ("disk", key_text(fields)),
+                                lambda: self._disk_lattice(problem, fields))
+        return self._prepare_grid(problem)
+
+    # ------------------------------------------------------------------ disk cache
+    def cache_arrays(self, lat: Lattice) -> dict[str, np.ndarray]:
+        """Arrays a subclass derives from a lattice and wants kept in the disk cache beside
+        it (default none); :meth:`restore_arrays` gets them back on reload."""
+        return {}
+
+    def restore_arrays(self, lat: Lattice, arrays: dict[str, np.ndarray]) -> None:
+        """Put the arrays of :meth:`cache_arrays` back on a reloaded lattice."""
+
+    def _cache_fields(self, problem: Problem) -> dict[str, Any] | None:
+        """The disk-cache key of the problem's lattice, or None when it is not cached (a
+        given grid, per-building margins, a small lattice, the cache off)."""
+        from . import lattice_cache as lc
+
+        world = problem.world
+        model = problem.clearance
+        if problem.grid is not None or world is None or lc.cache_dir(
+                str(self.config["cache_dir"])) is None:
+            return None
+        paper = self.config["paper_inflation"] >= 0
+        if not paper and model is not None and not model.uniform:
+            return None
+        regulation = None if model is None else model.regulation
+        if regulation is not None and " at 0x" in repr(regulation):
+            return None  # no stable description of it
+        levels = self._world_levels(problem)
+        res = self.resolution_m
+        xmin, ymin, _, xmax, ymax, _ = world.bounds
+        nodes = len(levels) * math.ceil((xmax - xmin) / res) * math.ceil((ymax - ymin) / res)
+        if nodes < lc.MIN_NODES:
+            return None
+        margin = problem.margin_m if model is None else model.max_margin_m
+        return {"kind": "grid-lattice", "planner": type(self).__name__,
+                "world": lc.world_digest(world), "resolution_m": res, "levels": list(levels),
+                "vertical": "section" if paper else "band", "margin_m": margin,
+                "problem_margin_m": problem.margin_m,
+                "regulation": None if regulation is None else repr(regulation),
+                "reduce": int(self.config["reduce"]),
+                "paper_inflation": int(self.config["paper_inflation"]),
+                "three_d": self.three_d}
+
+    def _disk_lattice(self, problem: Problem, fields: dict[str, Any]) -> Lattice:
+        from . import lattice_cache as lc
+
+        directory = lc.cache_dir(str(self.config["cache_dir"]))
+        assert directory is not None
+        path = lc.path_for(directory, fields)
+        t0 = time.perf_counter()
+        got = lc.load(path, fields)
+        if got is not None:
+            arrays, meta = got
+            try:
+                lat = _lattice_from_arrays(arrays, meta, (time.perf_counter() - t0) * 1e3)
+                self.restore_arrays(lat, arrays)
+                return lat
+            except (KeyError, ValueError, TypeError) as e:
+                import warnings
+
+                warnings.warn(f"lattice cache {path.name}: unusable ({e}); rebuilding it",
+                              lc.CacheWarning, stacklevel=2)
+        lat = self._prepare_grid(problem)
+        arrays = _lattice_arrays(lat)
+        arrays.update(self.cache_arrays(lat))
+        lc.save(path, fields, arrays, _lattice_meta(lat))
+        return lat
+
+    def _prepare_grid(self, problem: Problem) -> Lattice:
         grid = self.grid_for(problem)
         cfg = self.config
         paper = cfg["paper_inflation"] >= 0
@@ -416,7 +606,9 @@ class GridPlanner(BasePlanner):
             col: tuple[Point3, ...] = (p,) if abs(p[2] - h) <= GROUND_TOL_M else \
                 (p, (p[0], p[1], h))
             vert = abs(p[2] - h)
-            if lat.column_ok(iy, ix, p[2], L):
+            # on a large lattice one exact column check beats a full-grid column mask
+            if (model is None or lat.shape[1] * lat.shape[2] <= COLUMN_MASK_MAX_CELLS) and \
+                    lat.column_ok(iy, ix, p[2], L):
                 out.append(Terminal((L, iy, ix), vert, col))
                 continue
             if model is None:
@@ -540,6 +732,8 @@ class GridPlanner(BasePlanner):
         per_level: list[dict[str, Any]] = []
         timed_out = False
         for q in queries:
+            if best is not None:
+                q = replace(q, bound=best[0] + 1e-9)
             out = self.search(q)
             expansions += out.expansions
             search_ms += out.search_ms
@@ -550,6 +744,8 @@ class GridPlanner(BasePlanner):
                 timed_out = True
                 per_level.append(entry)
                 break
+            if out.status is NO_PATH and math.isfinite(q.bound):
+                entry["status"] = "no_shorter_route"
             if out.status is SOLVED:
                 pts = self._route(q, out)
                 length = route_length(pts)
