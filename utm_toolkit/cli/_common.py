@@ -184,17 +184,14 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     goal = parse_point(args.goal, "--goal")
     opts = planner_options(args)
     res = getattr(args, "resolution", None)
-    grid_planner = _is_grid_planner(args.planner)
+    grid_planner = is_grid_planner(args.planner)
     if res is not None and grid_planner:
         opts.setdefault("resolution_m", res)
     planner = make_planner(args.planner, **opts)
     airspace = Airspace.parse(args.airspace)  # before the (slow) world load
     source = load_source(args)
-    if res is not None and grid_planner and source.grid is not None and \
-            abs(source.grid.resolution - res) > 1e-9:
-        raise InputError(f"--resolution {res:g}: {source.name} is a grid of "
-                         f"{source.grid.resolution:g} m cells (its own metadata); omit "
-                         "--resolution or give that value")
+    if grid_planner:
+        check_grid_resolution(source, res)
     margin = 0.0 if args.margin is None else args.margin
     if getattr(args, "geojson", None) and (source.world is None or source.world.georef is None):
         from ..geometry.export import _need_georef
@@ -216,7 +213,17 @@ def add_engine_arguments(p: argparse.ArgumentParser, default: str = "one per cor
                         "with `dask scheduler --host 127.0.0.1` and `dask worker ADDR`)")
 
 
-def _is_grid_planner(name: str) -> bool:
+def check_grid_resolution(source: Any, res: float | None) -> None:
+    """``--resolution`` against a grid source's own cell size (a map stack or .npy grid keeps
+    its cells: a different value is refused, not resampled)."""
+    if res is not None and source.grid is not None and \
+            abs(source.grid.resolution - res) > 1e-9:
+        raise InputError(f"--resolution {res:g}: {source.name} is a grid of "
+                         f"{source.grid.resolution:g} m cells (its own metadata); omit "
+                         "--resolution or give that value")
+
+
+def is_grid_planner(name: str) -> bool:
     """Whether the planner ``name`` rasterises the world (``--resolution`` is its cell size)."""
     from ..planners.grid import GridPlanner
     from ..planners.registry import get_planner_class

@@ -8,12 +8,22 @@ import math
 from typing import Any
 
 from ..errors import InputError, Terminated
-from ..io.limits import MAX_MARGIN_M, MAX_PAIRS, MAX_RUNS, MAX_SEED, MAX_TIME_BUDGET_S
+from ..io.limits import (
+    MAX_MARGIN_M,
+    MAX_PAIRS,
+    MAX_RESOLUTION_M,
+    MAX_RUNS,
+    MAX_SEED,
+    MAX_TIME_BUDGET_S,
+    MIN_RESOLUTION_M,
+)
 from ._common import (
     WORLD_HELP,
     add_airspace_argument,
     add_engine_arguments,
     check_arg,
+    check_grid_resolution,
+    is_grid_planner,
     load_source,
     split_option,
 )
@@ -74,6 +84,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     check_arg(args, "seed", 0, MAX_SEED - runs + 1, integer=True)
     # Planners and airspace first: a typo should not wait for a world to load.
     specs = parse_planner_list(args.planners)
+    res = check_arg(args, "resolution", MIN_RESOLUTION_M, MAX_RESOLUTION_M, unit="m")
+    if res is not None:  # the grid planners' cell size, unless a planner's own option says
+        for name, opts in specs:
+            if is_grid_planner(name):
+                opts.setdefault("resolution_m", res)
     configs = normalize_planners(specs)
     from ..planners.base import Airspace
 
@@ -86,6 +101,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     folder = RunFolder(args.out, "resume" if args.resume else
                        "overwrite" if args.overwrite else "new")
     source = load_source(args)
+    check_grid_resolution(source, res)
     grid, world = source.grid, source.world
     space = grid if grid is not None else world
     if args.pairs_file is not None:
@@ -175,6 +191,9 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed for pairs and runs (default 0)")
     p.add_argument("--margin", type=float, default=None, metavar="M",
                    help="minimum clearance from buildings (m, default 0)")
+    p.add_argument("--resolution", type=float, metavar="M",
+                   help="cell size (m) of the grid planners' raster (default 1; a map stack "
+                        "keeps its own)")
     p.add_argument("--regulation", metavar="NAME",
                    help="regulation profile giving per-building margins")
     p.add_argument("--time-budget", type=float, default=10.0, metavar="S",
