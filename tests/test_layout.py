@@ -22,7 +22,7 @@ ROOT = Path(utm_toolkit.__file__).parent
 #: ``<root>`` is the package ``__init__`` (its version and lazy export table).
 #: ``io`` (the input/output layer) sits just above the errors: every part reads through it.
 RANKS = {
-    "errors": 0, "_version": 0, "_plugins": 0, "_lazy": 0,
+    "errors": 0, "_version": 0, "_plugins": 0, "_lazy": 0, "_numba": 0,
     "io": 1, "options": 1,
     "<root>": 2, "geometry": 2, "dynamics": 2,
     "planners": 3, "control": 3,

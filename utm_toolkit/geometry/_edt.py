@@ -13,6 +13,10 @@ import numba
 import numpy as np
 from numba import njit
 
+from .._numba import fork_safe_threading
+
+fork_safe_threading()  # parallel kernels below: a fork-safe threading layer
+
 _BIG = 1e20
 
 

@@ -25,6 +25,7 @@ import numba
 import numpy as np
 from numba import njit
 
+from .._numba import fork_safe_threading
 from ..errors import InputError
 from ..io.inputs import check_number, shown
 from ..io.limits import (
@@ -37,6 +38,8 @@ from ..io.limits import (
 from .building import Building
 from .grid import OccupancyGrid, check_allocation
 from .world import World
+
+fork_safe_threading()  # parallel kernels below: a fork-safe threading layer
 
 RULES = ("touch", "center")
 VERTICAL = ("section", "band")

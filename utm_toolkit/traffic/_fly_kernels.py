@@ -20,6 +20,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .._numba import fork_safe_threading
+
+fork_safe_threading()  # parallel kernels below: a fork-safe threading layer
+
 # controller state columns
 I_VEL, I_RATE, E_PREV, D_VEL, OM_PREV, D_RATE, HAVE_E, HAVE_OM = 0, 3, 6, 9, 12, 15, 18, 19
 N_CTRL = 20
