@@ -42,6 +42,17 @@ _A_STAR_OPTIONS: tuple[Option, ...] = (
 )
 
 
+
+def _outcome(query: GridQuery, cost: float, timed_out: bool, si: int, gi: int
+             ) -> tuple[Status, dict[str, Any]]:
+    """A kernel's result as a status and its info (the lattice cost between the terminals'
+    legs when solved)."""
+    if timed_out:
+        return TIMEOUT, {}
+    if not math.isfinite(cost):
+        return NO_PATH, {}
+    return SOLVED, {"grid_cost_m": cost - query.starts[si].cost_m - query.goals[gi].cost_m}
+
 class _GridAStar(GridPlanner):
     """The A* kernel behind astar2d and astar3d."""
 
@@ -114,15 +125,8 @@ class _GridAStar(GridPlanner):
             HEURISTICS[self.config["heuristic"]], three, deadline=query.deadline,
             weight=float(self.config["weight"]), bound=query.bound)
         ms = (time.perf_counter() - t0) * 1e3
-        if timed_out:
-            status: Status = TIMEOUT
-        elif math.isfinite(cost):
-            status = SOLVED
-        else:
-            status = NO_PATH
-        info: dict[str, Any] = {"search": "jps", "jps_records": records}
-        if status is SOLVED:
-            info["grid_cost_m"] = cost - query.starts[si].cost_m - query.goals[gi].cost_m
+        status, info = _outcome(query, cost, timed_out, si, gi)
+        info.update(search="jps", jps_records=records)
         return SearchOutcome(status, self.cell_centres(lat, path), si, gi, exp, ms, info)
 
     def _workspace(self, shape: tuple[int, int, int]) -> Any:
@@ -147,15 +151,7 @@ class _GridAStar(GridPlanner):
             [(t.node, t.cost_m) for t in query.starts], [(t.node, t.cost_m) for t in query.goals],
             HEURISTICS[self.config["heuristic"]], float(self.config["weight"]),
             bool(self.config["corner_cutting"]), query.three_d, deadline=query.deadline)
-        if timed_out:
-            status: Status = TIMEOUT
-        elif math.isfinite(cost):
-            status = SOLVED
-        else:
-            status = NO_PATH
-        info = {}
-        if status is SOLVED:
-            info["grid_cost_m"] = cost - query.starts[si].cost_m - query.goals[gi].cost_m
+        status, info = _outcome(query, cost, timed_out, si, gi)
         return SearchOutcome(status, self.cell_centres(lat, path), si, gi, exp,
                              ws.last_search_ms, info)
 
