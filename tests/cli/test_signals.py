@@ -84,7 +84,10 @@ def test_interruption_finds_a_wrapped_signal() -> None:
 def test_cli_interrupted_is_one_line_and_128_plus_n(sig: signal.Signals) -> None:
     proc = subprocess.Popen([sys.executable, "-m", "utm_toolkit.cli", "plan", "--world",
                              "city:1", "--planner", "rrtstar", "--start", "-96,-96,0",
-                             "--goal", "96,96,0", "--time-budget", "30"],
+                             "--goal", "96,96,0", "--time-budget", "30",
+                             # the time budget only: the default work budget can end the run
+                             # before the signal on a fast machine
+                             "-o", "max_checks=0"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)
     os.kill(proc.pid, sig)
