@@ -4,14 +4,17 @@ task has the task retried on another worker, the loss recorded."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 
 import pandas as pd
+import psutil
 import pytest
 
 from tests.studies.conftest import UTM, descendants, utm, wait_for, wait_gone
@@ -66,12 +69,33 @@ def test_a_study_killed_midway_and_resumed_equals_an_uninterrupted_one(tmp_path:
                              "--no-progress", "--no-figures"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        # midway: some tasks folded into parts and one task part-way through its runs
-        wait_for(lambda: len(parts(out)) >= 1 and any(journals(out).values()), 90.0,
-                 "finished tasks and a task in progress")
-        started = descendants(proc.pid)
+        # midway: some tasks folded into parts and one task part-way through its runs. Runs
+        # take milliseconds, so the state is frozen before it is judged: the study's processes
+        # are stopped (SIGSTOP), the driver gets a moment for messages already in flight, and
+        # only a state that holds then is killed (else they go on and we look again).
+        started: list = []
+
+        def frozen_midway() -> bool:
+            wait_for(lambda: len(parts(out)) >= 1 and any(journals(out).values()), 90.0,
+                     "finished tasks and a task in progress", step_s=0.01)
+            started[:] = descendants(proc.pid)
+            for p in started:
+                with contextlib.suppress(psutil.Error):
+                    p.suspend()
+            time.sleep(0.5)  # the driver (not stopped) folds whatever already arrived
+            if len(parts(out)) >= 1 and any(journals(out).values()):
+                return True
+            for p in started:
+                with contextlib.suppress(psutil.Error):
+                    p.resume()
+            return False
+
+        wait_for(frozen_midway, 120.0, "a frozen study with a task in progress", step_s=0.0)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
+        for p in started:  # let the stopped workers see that their parent is gone
+            with contextlib.suppress(psutil.Error):
+                p.resume()
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -144,6 +144,14 @@ def execute(engine: Engine, jobs: Sequence[Job], sink: Sink, *, total_runs: int,
 
     def finished(fut: Any) -> None:
         job, _ = by_key.pop(fut.key)
+        if fut.status in ("lost", "pending"):
+            # It finished, but its result was lost with its worker before it was read here
+            # (the worker died on its next task): Dask computes it again, since this client
+            # still holds the future; wait for that. Its runs already taken are not taken
+            # twice.
+            by_key[fut.key] = (job, fut)
+            fut.add_done_callback(lambda f: inbox.put(("done", f)))
+            return
         if fut.status == "finished":
             res = fut.result()
             worker_of.setdefault(res["attempt"], res["worker"])
