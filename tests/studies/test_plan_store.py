@@ -204,6 +204,6 @@ def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path: Path) -> None:
         p.write_text("half")
         raise OSError("disk full")
 
-    with pytest.raises(OutputError, match="study file .*t.csv: cannot write .*disk full"):
+    with pytest.raises(OutputError, match="study output .*t.csv: cannot write .*disk full"):
         atomic_write(target, boom)
     assert target.read_text() == "old" and os.listdir(tmp_path) == ["t.csv"]

@@ -66,13 +66,13 @@ def atomic_write(target: Path, write: Callable[[Path], Any]) -> Path:
     """Write ``target`` through ``write(tmp_path)`` then rename it into place (the input/output
     layer's :func:`~utm_toolkit.io.outputs.atomic_path`): a reader sees the old file or the
     whole new one, never a part."""
-    with atomic_path(target, "study file") as tmp:
+    with atomic_path(target, "study output") as tmp:
         write(tmp)
     return target
 
 
 def atomic_text(target: Path, text: str) -> Path:
-    return _atomic_bytes(target, text, "study file")
+    return _atomic_bytes(target, text, "study output")
 
 
 def atomic_dir(target: Path, fill: Callable[[Path], Any]) -> Path:
