@@ -67,6 +67,7 @@ def test_demand_file_with_none_and_a_rejection(tmp_path, capsys) -> None:  # typ
     (["--strategy", "warp"], "unknown traffic strategy 'warp'"),
     (["-o", "hover=maybe"], "'hover' of strategy 'deconflict': 'maybe' is not a boolean"),
     (["--vertiports", "1"], "vertiports = 1: expected an integer >= 2"),
+    (["--resolution", "1e-310"], "--resolution 1e-310: expected 0 (automatic) or a number"),
 ])
 def test_bad_options_exit_2_with_one_line(extra, match, capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(BASE + extra) == 2

@@ -215,6 +215,7 @@ def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
         MAX_SIZE_M,
         MIN_CRUISE_SPEED_M_S,
         MIN_DT_S,
+        MIN_RESOLUTION_M,
     )
     from ..io.outputs import check_output_dir, check_output_file
     from ._common import check_arg, parse_numbers
@@ -227,6 +228,9 @@ def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
     check_arg(args, "max_delay", 0.0, 1e7, unit="s")
     check_arg(args, "cruise_speed", MIN_CRUISE_SPEED_M_S, 100.0, unit="m/s")
     check_arg(args, "resolution", 0.0, MAX_RESOLUTION_M, unit="m (0: automatic)")
+    if args.resolution and args.resolution < MIN_RESOLUTION_M:
+        raise InputError(f"--resolution {args.resolution:g}: expected 0 (automatic) or a "
+                         f"number of m >= {MIN_RESOLUTION_M:g}")
     check_arg(args, "dt", MIN_DT_S, 1.0, unit="s")
     check_arg(args, "speedup", 0.0, 1e6, lo_open=True)
     check_arg(args, "intents", 0, 1_000_000, integer=True)

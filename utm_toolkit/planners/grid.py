@@ -131,6 +131,11 @@ def planning_bytes(world: World, resolution_m: float, n_levels: int, *, three_d:
     group of obstacles sharing a margin, the node and level-change restrictions (2 bytes),
     the search's bit planes (about 2 bytes with the 3D event planes); per cell of one level
     the transient arrays of the distance transform (3 float64)."""
+    from ..io.inputs import check_number
+    from ..io.limits import MAX_RESOLUTION_M, MIN_RESOLUTION_M
+
+    # a cell size too small for the division to stay finite is refused, not overflowed
+    check_number(resolution_m, "resolution", MIN_RESOLUTION_M, MAX_RESOLUTION_M, unit="m")
     xmin, ymin, _, xmax, ymax, _ = world.bounds
     nx = max(1, int(math.ceil((xmax - xmin) / resolution_m - 1e-9)))
     ny = max(1, int(math.ceil((ymax - ymin) / resolution_m - 1e-9)))
