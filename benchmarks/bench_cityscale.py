@@ -1,5 +1,6 @@
 """City scale (issue 12): certified cross-city routes on ``city:7:5000`` (35,574 buildings,
-5 km x 5 km) at 1 m cells, the world's 7 flight levels, margin 3 m, in one run.
+5 km x 5 km) at 1 m cells, the world's 7 flight levels, margin 3 m, in one run; then the same
+city with 12 flight levels and the real city (the shipped Helsinki extract, 1 x 1.7 km).
 
 Each phase runs in a fresh process of its own, so its wall times and peak memory (the
 process's maximum resident set) are its own:
@@ -8,16 +9,22 @@ process's maximum resident set) are its own:
    an empty disk cache (what a first use of the city costs);
 2. **reload + queries**: a new process loads the world, reloads both lattices from the cache,
    then plans cross-city ground-to-ground pairs (``random_pairs``, at least 5 km apart,
-   seed 0) with astar3d and astar2d (jump-point search, exact on the lattice), each route
-   certified by exact clearance; per-query wall time of ``plan()`` and lengths;
+   seed 0) with astar3d and astar2d, each route certified by exact clearance; per-query
+   wall time of ``plan()`` and lengths. astar3d on a lattice this large accepts a route
+   within 1 % of the lattice optimum from its nested-levels search (``suboptimality``
+   auto; the gap to its proven lower bound is printed); astar2d is exact;
 3. **exact reference**: the same first pairs with the plain A* (``search=plain``) on the same
-   lattice, where it fits: the route lengths must be equal (the jump-point search is exact,
-   not bounded). Grid routes are timed and compared unshortened (``smooth=False``: the
-   lattice route, certified);
-4. **rrtconnect**: the first 3 pairs at the same margin (exact final certification).
+   lattice, where it fits: astar2d's lengths must be equal, astar3d's within the bound.
+   Grid routes are timed and compared unshortened (``smooth=False``: the lattice route,
+   certified);
+4. **rrtconnect**: prepared once (its validity lattice, reloaded from the same cache), then
+   the first pairs at the same margin (exact final certification);
+5. **12 levels** (55..115 m, ``city:7:5000`` regenerated with them) and **the real city**:
+   prep, reload and queries again (the real city with its exact reference too).
 
 Targets (issue 12): astar3d and astar2d < 2 s wall per query, preparation < 60 s, reload
-< 5 s, peak memory < 6 GB; rrtconnect < 2 s median. Quick mode: ``city:7:2000``, 3 pairs.
+< 5 s, peak memory < 6 GB; rrtconnect < 2 s median. Quick mode: ``city:7:2000``, 3 pairs,
+no 12-level or real-city phase.
 """
 
 from __future__ import annotations
@@ -47,14 +54,39 @@ def _pairs(world: Any, n: int, size: float) -> list[tuple[Any, Any]]:
     return random_pairs(world, n, 0, MARGIN, min_distance_m=size)
 
 
+def _world(spec: str) -> Any:
+    """``city:SEED:SIZE@N``: the generated city with N flight levels from 55 to 115 m."""
+    from utm_toolkit.geometry.loaders import load_world
+
+    if "@" not in spec:
+        return load_world(spec)
+    from utm_toolkit.geometry.loaders.city import CityParams, generate_city
+
+    base, n = spec.split("@")
+    _, seed, size = base.split(":")
+    levels = tuple(float(v) for v in np.linspace(55.0, 115.0, int(n)))
+    return generate_city(int(seed), CityParams(size_m=float(size)), levels=levels)
+
+
+def _make(name: str, cache: str, search: str) -> Any:
+    from utm_toolkit.planners.registry import get_planner_class, make_planner
+
+    names = {o.name for o in get_planner_class(name).options}
+    opts: dict[str, Any] = {}
+    if "cache_dir" in names:
+        opts["cache_dir"] = cache
+    if name.startswith("astar"):
+        opts.update(heuristic="octile", search=search)
+    return make_planner(name, **opts)
+
+
 # ----------------------------------------------------------------------------- phases
 def phase_prep(spec: str, cache: str) -> dict[str, Any]:
-    from utm_toolkit.geometry.loaders import load_world
     from utm_toolkit.planners.base import Problem
     from utm_toolkit.planners.registry import make_planner
 
     t0 = time.perf_counter()
-    w = load_world(spec)
+    w = _world(spec)
     load_s = time.perf_counter() - t0
     out: dict[str, Any] = {"load_s": load_s, "buildings": len(w.buildings)}
     (xmin, ymin, _, xmax, ymax, _) = w.bounds
@@ -72,23 +104,18 @@ def phase_prep(spec: str, cache: str) -> dict[str, Any]:
 
 def phase_queries(spec: str, cache: str, n: int, size: float, planners: list[str],
                   search: str) -> dict[str, Any]:
-    from utm_toolkit.geometry.loaders import load_world
     from utm_toolkit.planners.base import Problem
-    from utm_toolkit.planners.registry import make_planner
     from utm_toolkit.planners.run import plan
 
-    w = load_world(spec)
+    w = _world(spec)
     pairs = _pairs(w, n, size)
     out: dict[str, Any] = {"pairs": [[list(a), list(b)] for a, b in pairs]}
     for name in planners:
-        opts: dict[str, Any] = {}
-        if name.startswith("astar"):
-            opts = {"cache_dir": cache, "heuristic": "octile", "search": search}
-        pl = make_planner(name, **opts)
-        if name.startswith("astar"):
-            t = time.perf_counter()
-            pl.prepare(Problem(*pairs[0], world=w, margin_m=MARGIN))
-            out[f"{name}_reload_s"] = time.perf_counter() - t
+        pl = _make(name, cache, search)
+        t = time.perf_counter()
+        pl.prepare(Problem(*pairs[0], world=w, margin_m=MARGIN))
+        out[f"{name}_reload_s"] = time.perf_counter() - t
+        if hasattr(pl, "warm_up"):
             pl.warm_up()
         rows = []
         for a, b in pairs:
@@ -99,7 +126,10 @@ def phase_queries(spec: str, cache: str, n: int, size: float, planners: list[str
             rows.append({"wall_s": time.perf_counter() - t, "status": r.status.value,
                          "length_m": r.length_m if r.solved else None,
                          "search_s": float(r.info.get("search_ms", 0.0)) / 1e3,
-                         "expansions": r.expansions, "clearance_m": r.min_clearance_m})
+                         "expansions": r.expansions, "clearance_m": r.min_clearance_m,
+                         "gap_m": r.info.get("gap_m"), "optimality": r.info.get("optimality"),
+                         "lower_bound_m": r.info.get("lower_bound_m"),
+                         "validity": r.info.get("validity")})
         out[name] = rows
     out["peak_gb"] = _peak_gb()
     return out
@@ -126,6 +156,14 @@ def _rows(name: str, rows: list[dict[str, Any]]) -> list[str]:
     if any(r["search_s"] for r in rows):
         out.append(f"   {'':<11} search " + "  ".join(
             f"{r['search_s']:.2f}s/{r['expansions']}" for r in rows) + "   (s / expansions)")
+    if any(r.get("gap_m") is not None for r in rows):
+        out.append(f"   {'':<11} gap to the proven lower bound " + "  ".join(
+            "-" if r.get("gap_m") is None else
+            f"{r['gap_m']:.2f}m ({100 * r['gap_m'] / r['lower_bound_m']:.3f}%)"
+            for r in rows))
+    if any(r.get("validity") for r in rows):
+        out.append(f"   {'':<11} validity " + ", ".join(sorted({str(r.get('validity'))
+                                                             for r in rows})))
     if walls:
         out.append(f"   {'':<11} median {_med(walls):.2f} s, max {max(walls):.2f} s over "
                    f"{len(walls)} solved of {len(rows)}; min clearance "
@@ -133,11 +171,13 @@ def _rows(name: str, rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
-def run(quick: bool = False) -> str:
-    spec, n, size = ("city:7:2000", 3, 2000.0) if quick else ("city:7:5000", 5, 5000.0)
-    n_ref = 1 if quick else 2
-    lines = [f"# city scale (issue 12): {spec} at 1 m, 7 levels, margin {MARGIN:g} m"]
-    targets = []
+def _suite(spec: str, title: str, n: int, size: float, n_ref: int, n_rrt: int
+           ) -> tuple[list[str], list[str]]:
+    """One world: prep, reload + queries, the exact reference, rrtconnect; report lines and
+    target lines (each target beside its measured figure)."""
+    lines = [f"\n# {title}"]
+    targets: list[str] = []
+    grid = ["astar3d", "astar2d"]
     with tempfile.TemporaryDirectory(prefix="utm-bench-cache-") as cache:
         prep = _child(["prep", spec, cache])
         lines.append(f"\n## preparation (fresh process, empty cache): grid {prep['shape']}, "
@@ -145,35 +185,45 @@ def run(quick: bool = False) -> str:
         lines.append(f"   load {prep['load_s']:.1f} s; astar3d {prep['astar3d_prep_s']:.1f} s, "
                      f"astar2d {prep['astar2d_prep_s']:.1f} s; cache "
                      f"{prep['cache_bytes'] / 1e9:.2f} GB; peak {prep['peak_gb']:.2f} GB")
-        q = _child(["queries", spec, cache, str(n), str(size), "astar3d,astar2d", "jps"])
+        q = _child(["queries", spec, cache, str(n), str(size), ",".join(grid), "jps"])
         lines.append(f"\n## reload + {n} cross-city queries (fresh process; wall per plan(), "
                      "certification included)")
         lines.append(f"   reload astar3d {q['astar3d_reload_s']:.2f} s, astar2d "
                      f"{q['astar2d_reload_s']:.2f} s; peak {q['peak_gb']:.2f} GB")
-        for name in ("astar3d", "astar2d"):
+        for name in grid:
             lines += _rows(name, q[name])
-        ref = _child(["queries", spec, cache, str(n_ref), str(size), "astar3d,astar2d",
-                      "plain"])
-        lines.append(f"\n## exact 1 m lattice A* (search=plain) on the first {n_ref} pairs "
-                     f"(peak {ref['peak_gb']:.2f} GB)")
-        equal = True
-        for name in ("astar3d", "astar2d"):
-            lines += _rows(name, ref[name])
-            for a, b in zip(q[name][:n_ref], ref[name], strict=True):
-                if a["length_m"] is not None and b["length_m"] is not None:
-                    ratio = a["length_m"] / b["length_m"]
-                    equal &= abs(ratio - 1.0) < 1e-9
-                    lines.append(f"   {name} jps/plain length ratio {ratio:.12f}")
-        n_rrt = min(n, 3)  # a query takes minutes at 5 km
-        rrt = _child(["queries", spec, cache, str(n_rrt), str(size), "rrtconnect", "jps"])
-        lines.append(f"\n## rrtconnect, the first {n_rrt} pairs, time budget 120 s "
-                     f"(peak {rrt['peak_gb']:.2f} GB)")
-        lines += _rows("rrtconnect", rrt["rrtconnect"])
-    for name in ("astar3d", "astar2d"):
+        within = True
+        if n_ref:
+            ref = _child(["queries", spec, cache, str(n_ref), str(size), ",".join(grid),
+                          "plain"])
+            lines.append(f"\n## exact 1 m lattice A* (search=plain) on the first {n_ref} pairs "
+                         f"(peak {ref['peak_gb']:.2f} GB)")
+            for name in grid:
+                lines += _rows(name, ref[name])
+                for a, b in zip(q[name][:n_ref], ref[name], strict=True):
+                    if a["length_m"] is not None and b["length_m"] is not None:
+                        ratio = a["length_m"] / b["length_m"]
+                        # astar2d is exact; astar3d within its stated bound (1 %)
+                        ok = abs(ratio - 1) < 1e-9 if name == "astar2d" else \
+                            1 - 1e-9 < ratio <= 1.01
+                        within &= ok
+                        lines.append(f"   {name} default/plain length ratio {ratio:.9f}")
+        rrt = None
+        if n_rrt:
+            rrt = _child(["queries", spec, cache, str(n_rrt), str(size), "rrtconnect", "jps"])
+            lines.append(f"\n## rrtconnect, the first {n_rrt} pairs, time budget 120 s; "
+                         f"prepared in {rrt['rrtconnect_reload_s']:.2f} s "
+                         f"(peak {rrt['peak_gb']:.2f} GB)")
+            lines += _rows("rrtconnect", rrt["rrtconnect"])
+    for name in grid:
         walls = [r["wall_s"] for r in q[name]]
         targets.append(f"{name} wall per query < 2 s: max {max(walls):.2f} s, median "
                        f"{_med(walls):.2f} s of {len(walls)} "
                        f"{'MET' if max(walls) < 2 else 'NOT MET'}")
+    gaps = [r["gap_m"] / r["lower_bound_m"] for r in q["astar3d"] if r.get("gap_m") is not None]
+    if gaps:
+        targets.append(f"astar3d within 1 % of the lattice optimum (proven gap): max "
+                       f"{100 * max(gaps):.3f} % {'MET' if max(gaps) <= 0.01 else 'NOT MET'}")
     prep_s = prep["astar3d_prep_s"] + prep["astar2d_prep_s"]
     targets.append(f"preparation < 60 s: {prep_s:.1f} s {'MET' if prep_s < 60 else 'NOT MET'}")
     rl = max(q["astar3d_reload_s"], q["astar2d_reload_s"])
@@ -181,10 +231,31 @@ def run(quick: bool = False) -> str:
     peak = max(prep["peak_gb"], q["peak_gb"])
     targets.append(f"peak memory < 6 GB (prep, queries): {peak:.2f} GB "
                    f"{'MET' if peak < 6 else 'NOT MET'}")
-    targets.append(f"routes equal to the exact 1 m lattice A*: {'MET' if equal else 'NOT MET'}")
-    rw = [r["wall_s"] for r in rrt["rrtconnect"]]
-    targets.append(f"rrtconnect median < 2 s: {_med(rw):.2f} s "
-                   f"{'MET' if _med(rw) < 2 else 'NOT MET'}")
+    if n_ref:
+        targets.append("routes against the exact 1 m lattice A* (astar2d equal, astar3d "
+                       f"within 1 %): {'MET' if within else 'NOT MET'}")
+    if rrt is not None:
+        rw = [r["wall_s"] for r in rrt["rrtconnect"]]
+        solved = sum(r["status"] == "solved" for r in rrt["rrtconnect"])
+        targets.append(f"rrtconnect median < 2 s: {_med(rw):.2f} s ({solved}/{len(rw)} "
+                       f"solved) {'MET' if _med(rw) < 2 and solved == len(rw) else 'NOT MET'}")
+    return lines, [f"{spec}: {t}" for t in targets]
+
+
+def run(quick: bool = False) -> str:
+    suites = ([("city:7:2000", "city:7:2000 at 1 m, 7 levels, margin 3 m", 3, 2000.0, 1, 3)]
+              if quick else [
+                  ("city:7:5000", "city:7:5000 at 1 m, 7 levels, margin 3 m", 5, 5000.0, 2, 3),
+                  ("city:7:5000@12", "12 levels: city:7:5000 at 1 m, 12 levels 55..115 m, "
+                   "margin 3 m", 3, 5000.0, 0, 0),
+                  ("helsinki", "real city: the Helsinki extract at 1 m, 7 levels, margin 3 m",
+                   5, 1200.0, 2, 3)])
+    lines = ["# city scale (issue 12)"]
+    targets: list[str] = []
+    for spec, title, n, size, n_ref, n_rrt in suites:
+        out, tg = _suite(spec, title, n, size, n_ref, n_rrt)
+        lines += out
+        targets += tg
     return "\n".join([*lines, "\n## targets", *[f"   {t}" for t in targets]])
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -51,7 +52,8 @@ def _outcome(query: GridQuery, cost: float, timed_out: bool, si: int, gi: int
         return TIMEOUT, {}
     if not math.isfinite(cost):
         return NO_PATH, {}
-    return SOLVED, {"grid_cost_m": cost - query.starts[si].cost_m - query.goals[gi].cost_m}
+    return SOLVED, {"grid_cost_m": cost - query.starts[si].cost_m - query.goals[gi].cost_m,
+                    "lattice_cost_m": cost}
 
 class _GridAStar(GridPlanner):
     """The A* kernel behind astar2d and astar3d."""
@@ -156,12 +158,155 @@ class _GridAStar(GridPlanner):
                              ws.last_search_ms, info)
 
 
+#: Lattices of at least this many nodes let astar3d's ``suboptimality=-1`` (auto) accept a
+#: route within 1 % of the optimum (see :mod:`._nested`); smaller ones are searched exactly.
+NESTED_AUTO_NODES = 20_000_000
+NESTED_AUTO_GAP = 0.01
+
+
 class AStar3D(_GridAStar):
     """26-connected A* across flight levels; ground start/goal climb to the lowest level."""
 
     name: ClassVar[str] = "astar3d"
     summary: ClassVar[str] = "grid A*, 26-connected across flight levels (the paper's 3D)"
     mode: ClassVar[str] = "3d"
+    options: ClassVar[tuple[Option, ...]] = _A_STAR_OPTIONS + (
+        Option("suboptimality", float, -1.0,
+               "largest relative excess over the lattice optimum accepted from the nested-"
+               "levels search (2D optima bound the 3D optimum from below; see "
+               "planners/_nested.py): 0 = exact; -1 = auto (0.01 on lattices of "
+               f"{NESTED_AUTO_NODES:.0e} nodes or more, else exact); at most 0.01",
+               min=-1.0, max=NESTED_AUTO_GAP),
+    )
+
+    def _allowed_gap(self, lat: Lattice) -> float:
+        eps = float(self.config["suboptimality"])
+        if eps < 0:
+            nl, ny, nx = lat.shape
+            eps = NESTED_AUTO_GAP if nl * ny * nx >= NESTED_AUTO_NODES else 0.0
+        return eps
+
+    def _nested(self, lat: Lattice) -> bool:
+        from ..geometry.derived import derived
+        from ._nested import nested
+
+        if not lat.certified or lat.shape[0] < 2 or float(self.config["weight"]) != 1.0:
+            return False
+        return bool(derived(lat, "nested-levels", None,
+                            lambda: nested(lat.blocked, lat.between)))
+
+    def cache_arrays(self, lat: Lattice) -> dict[str, np.ndarray]:
+        out = super().cache_arrays(lat)
+        if out and lat.certified and lat.shape[0] > 1:
+            from ._nested import nested
+
+            out["nested_levels"] = np.array([nested(lat.blocked, lat.between)], np.uint8)
+        return out
+
+    def restore_arrays(self, lat: Lattice, arrays: dict[str, np.ndarray]) -> None:
+        from ..geometry.derived import derived
+
+        super().restore_arrays(lat, arrays)
+        flag = arrays.get("nested_levels")
+        if flag is not None and flag.shape == (1,):
+            derived(lat, "nested-levels", None, lambda: bool(flag[0]))
+
+    def _search_jps(self, query: GridQuery) -> SearchOutcome:
+        lat = query.lattice
+        if query.three_d and self._nested(lat):
+            eps = self._allowed_gap(lat)
+            if eps > 0:
+                return self._search_nested(query, eps)
+        return super()._search_jps(query)
+
+    def _search_nested(self, query: GridQuery, eps: float) -> SearchOutcome:
+        """The 2D optimum of every level (jump points, pruned by the best so far) bounds the
+        3D optimum from below; the best level's route, refined into the cheapest 3D route
+        over its cells, is returned when it is within ``eps`` of that bound, else the exact
+        3D search runs with it as its pruning bound (see :mod:`._nested`)."""
+        from ._astar_core import HEURISTICS
+        from ._jps_core import search
+        from ._nested import expand_run, peak_savings, refine
+
+        lat = query.lattice
+        bits = self._bits(lat, True)
+        res = lat.grid.resolution
+        lv = np.asarray(lat.levels, np.float64)
+        nl = lat.shape[0]
+        heur = HEURISTICS[self.config["heuristic"]]
+        s_lv = [t.node[0] for t in query.starts]
+        g_lv = [t.node[0] for t in query.goals]
+        save = peak_savings(lv, res, s_lv, g_lv)
+        t0 = time.perf_counter()
+        expansions = 0
+        best = math.inf
+        best_run: tuple[int, np.ndarray, int, int] | None = None
+        lower = math.inf  # min over peaks M of (2D optimum at M, or its bound) - savings
+        for M in range(nl - 1, max(min(s_lv), min(g_lv)) - 1, -1):
+            si_map = [i for i, t in enumerate(query.starts) if t.node[0] <= M]
+            gi_map = [i for i, t in enumerate(query.goals) if t.node[0] <= M]
+            if not si_map or not gi_map:
+                continue
+            starts = [((M, query.starts[i].node[1], query.starts[i].node[2]),
+                       query.starts[i].cost_m + lv[M] - lv[query.starts[i].node[0]])
+                      for i in si_map]
+            goals = [((M, query.goals[i].node[1], query.goals[i].node[2]),
+                      query.goals[i].cost_m + lv[M] - lv[query.goals[i].node[0]])
+                     for i in gi_map]
+            prune = min(best, query.bound)
+            cost, exp, path, si, gi, timed_out, _ = search(
+                bits, res, lv, starts, goals, heur, False, deadline=query.deadline,
+                bound=prune)
+            expansions += exp
+            if timed_out:
+                return SearchOutcome(TIMEOUT, expansions=expansions,
+                                     search_ms=(time.perf_counter() - t0) * 1e3)
+            if math.isfinite(cost):
+                lower = min(lower, cost - save[M])
+                if cost < best:
+                    best = cost
+                    best_run = (M, path, si_map[si], gi_map[gi])
+            elif math.isfinite(prune):
+                lower = min(lower, prune - save[M])  # no route at M below the bound
+        info: dict[str, Any] = {"search": "jps-nested-levels", "levels_nested": True}
+        if best_run is None:
+            # no level connects them below the bound: nor does any 3D route (its unimodal
+            # raise projects onto a route on its peak level)
+            return SearchOutcome(NO_PATH, expansions=expansions,
+                                 search_ms=(time.perf_counter() - t0) * 1e3, info=info)
+        M, path, si, gi = best_run
+        s_t, g_t = query.starts[si], query.goals[gi]
+        cells = expand_run(np.asarray(path, np.int64))
+        r_cost, nodes = refine(cells, lat.blocked, lv, float(res), s_t.node[0], s_t.cost_m,
+                               g_t.node[0], g_t.cost_m)
+        if not math.isfinite(r_cost) or r_cost > best + 1e-6:  # pragma: no cover - defensive
+            raise RuntimeError(f"nested refinement lost the level route ({r_cost} > {best})")
+        lower = min(lower, r_cost)
+        gap = r_cost - lower
+        info.update(peak_level_m=float(lv[M]), level_route_cost_m=best - s_t.cost_m - g_t.cost_m,
+                    lower_bound_m=lower, gap_m=gap, allowed_gap=eps)
+        if gap <= eps * lower + 1e-9:
+            ms = (time.perf_counter() - t0) * 1e3
+            info.update(optimality="exact" if gap <= 1e-9 else "bounded",
+                        grid_cost_m=r_cost - s_t.cost_m - g_t.cost_m, lattice_cost_m=r_cost)
+            return SearchOutcome(SOLVED, self.cell_centres(lat, nodes), si, gi, expansions, ms,
+                                 info)
+        # too far from the bound: the exact search, pruned by the refined route
+        out = super()._search_jps(replace(query, bound=min(query.bound, r_cost + 1e-9)))
+        ms = (time.perf_counter() - t0) * 1e3
+        info.update(optimality="exact", exact_search_expansions=out.expansions)
+        if out.status is SOLVED:
+            info.update(out.info, search="jps-nested-levels+jps", gap_m=0.0)
+            info["lower_bound_m"] = info["lattice_cost_m"]
+            return SearchOutcome(SOLVED, out.points, out.start, out.goal,
+                                 expansions + out.expansions, ms, info)
+        if out.status is TIMEOUT:
+            return SearchOutcome(TIMEOUT, expansions=expansions + out.expansions, search_ms=ms)
+        # nothing cheaper than the refined route: it is optimal
+        info.update(gap_m=0.0, lower_bound_m=r_cost, lattice_cost_m=r_cost,
+                    grid_cost_m=r_cost - s_t.cost_m - g_t.cost_m)
+        return SearchOutcome(SOLVED, self.cell_centres(lat, nodes), si, gi,
+                             expansions + out.expansions, ms, info)
 
 
 class AStar2D(_GridAStar):
