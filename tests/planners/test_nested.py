@@ -162,3 +162,37 @@ def test_astar3d_reports_its_bound_on_a_city() -> None:
     # auto: a small lattice is searched exactly by the 3D jump-point search
     r = plan(Problem(a, b, world=world, margin_m=3.0), make_planner("astar3d"), smooth=False)
     assert r.info["search"] == "jps"
+
+
+def _direct_between(lat) -> np.ndarray:  # type: ignore[no-untyped-def]
+    from utm_toolkit.planners.grid import _restricted
+
+    lv = lat.levels
+    return np.stack([_restricted(lat.components, lv[L], lv[L + 1])
+                     for L in range(len(lv) - 1)]).astype(np.uint8)
+
+
+def test_level_change_restrictions_skip_their_transform_only_when_equal() -> None:
+    """Ground-standing buildings: the level-change restrictions are the levels' own (taken
+    without a distance transform) and equal the transform's; an elevated box (a bridge deck
+    between two levels) makes them differ, and then they are computed."""
+    from utm_toolkit.geometry.world import World
+
+    lat = _lattice(6, 300, 1.0)
+    assert np.array_equal(lat.between, _direct_between(lat))
+    assert np.array_equal(lat.between, lat.blocked[:-1])
+    levels = (55.0, 65.0, 75.0)
+    deck = World.from_boxes([(-10, -30, 60.0, 10, 30, 62.0), (30, 30, 0.0, 40, 40, 70.0)],
+                            bounds=(-60, -60, 0, 60, 60, 120), levels=levels)
+    g = planning_grid(deck, 1.0)
+    assert not g.same_clearance((55.0, 55.0), (55.0, 65.0), 3.0)
+    lat2 = prepare_lattice(g, 3.0, three_d=True)
+    direct = _direct_between(lat2)
+    assert np.array_equal(lat2.between, direct)
+    assert not np.array_equal(direct[0], lat2.blocked[0])  # the deck is 5 m above 55 m
+    assert not nested(lat2.blocked, lat2.between)
+    # the same check without obstacle extents (a stack of 2D maps): per level radii
+    flat = g.with_data(g.data)  # extents dropped
+    assert flat.z_lo is None
+    lat3 = prepare_lattice(flat, 3.0, three_d=True)
+    assert np.array_equal(lat3.between, _direct_between(lat3))

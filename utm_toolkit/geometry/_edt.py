@@ -11,7 +11,7 @@ import math
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .._numba import fork_safe_threading
 
@@ -101,16 +101,46 @@ def sq_edt_weighted(w: np.ndarray) -> np.ndarray:
 
 
 # ============================================================================ clearance at scale
-@njit(cache=True)
+@njit(cache=True, parallel=True)
+def layer_extent_bounds(data: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Per layer, the lowest ``z_lo`` and the highest ``z_hi`` of its occupied cells (``inf``
+    and ``-inf`` for an empty layer): a layer none of whose obstacles can come within a
+    reach's gap is skipped whole by :func:`_gap2_min`."""
+    nl, ny, nx = data.shape
+    lo = np.full(nl, np.inf)
+    hi = np.full(nl, -np.inf)
+    for L in prange(nl):
+        a = np.inf
+        b = -np.inf
+        for y in range(ny):
+            for x in range(nx):
+                if data[L, y, x]:
+                    v = float(z_lo[L, y, x])
+                    w = float(z_hi[L, y, x])
+                    if v < a:
+                        a = v
+                    if w > b:
+                        b = w
+        lo[L] = a
+        hi[L] = b
+    return lo, hi
+
+
+@njit(cache=True, parallel=True)
 def _gap2_min(data: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, reach_lo: float,
-              reach_hi: float, R: float, inv_half: float) -> np.ndarray:
+              reach_hi: float, R: float, inv_half: float, lo_min: np.ndarray,
+              hi_max: np.ndarray) -> np.ndarray:
     """Per cell (ny, nx), the smallest squared vertical gap (half-cell units^2) between the
     reach ``[reach_lo, reach_hi]`` and the obstacles of that cell on any layer, counting only
-    gaps below ``R``; ``_BIG`` where there is none."""
+    gaps below ``R``; ``_BIG`` where there is none. ``lo_min``/``hi_max``
+    (:func:`layer_extent_bounds`) skip the layers whose every gap is at least ``R``."""
     nl, ny, nx = data.shape
     out = np.full((ny, nx), _BIG)
     for L in range(nl):
-        for y in range(ny):
+        if max(0.0, max(lo_min[L] - reach_hi, reach_lo - hi_max[L])) >= R:
+            continue  # no obstacle of this layer comes within R vertically
+        for y in prange(ny):
             for x in range(nx):
                 if not data[L, y, x]:
                     continue
@@ -122,6 +152,19 @@ def _gap2_min(data: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, reach_lo: fl
                     if g < out[y, x]:
                         out[y, x] = g
     return out
+
+
+def same_gaps(data: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, reach_a: tuple[float, float],
+              reach_b: tuple[float, float], R: float, half: float,
+              bounds: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether two vertical reaches see the same smallest vertical gap (below ``R``) to the
+    obstacles of every cell: then :func:`clearance_extents` gives them the same mask.
+    ``bounds``: :func:`layer_extent_bounds` of the grid."""
+    a = _gap2_min(data, z_lo, z_hi, float(reach_a[0]), float(reach_a[1]), float(R), 1.0 / half,
+                  *bounds)
+    b = _gap2_min(data, z_lo, z_hi, float(reach_b[0]), float(reach_b[1]), float(R), 1.0 / half,
+                  *bounds)
+    return bool(np.array_equal(a, b))
 
 
 @njit(cache=True, parallel=True)
@@ -237,11 +280,16 @@ _BOUNDED_MAX_K = 24
 
 
 def clearance_extents(data: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, reach_lo: float,
-                      reach_hi: float, R: float, half: float) -> np.ndarray:
+                      reach_hi: float, R: float, half: float,
+                      bounds: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Cells (ny, nx) whose vertical reach comes closer than ``R`` (m) to an obstacle box
     (occupied cell's closed square x its ``[z_lo, z_hi]``); see
-    :meth:`~utm_toolkit.geometry.grid.OccupancyGrid.clearance_mask`."""
-    g2 = _gap2_min(data, z_lo, z_hi, float(reach_lo), float(reach_hi), float(R), 1.0 / half)
+    :meth:`~utm_toolkit.geometry.grid.OccupancyGrid.clearance_mask`. ``bounds``:
+    :func:`layer_extent_bounds` of the grid (computed when not given)."""
+    if bounds is None:
+        bounds = layer_extent_bounds(data, z_lo, z_hi)
+    g2 = _gap2_min(data, z_lo, z_hi, float(reach_lo), float(reach_hi), float(R), 1.0 / half,
+                   *bounds)
     if not (g2 < _BIG).any():
         return np.zeros(g2.shape, bool)
     r2 = (R / half) ** 2

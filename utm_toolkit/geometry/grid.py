@@ -320,7 +320,44 @@ class OccupancyGrid:
 
         assert self.z_lo is not None and self.z_hi is not None
         return clearance_extents(self.data, self.z_lo, self.z_hi, reach_lo, reach_hi, R,
-                                 self.resolution / 2.0)
+                                 self.resolution / 2.0, self._extent_bounds())
+
+    def _extent_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per layer, the lowest and highest obstacle altitude (cached on the grid)."""
+        from ._edt import layer_extent_bounds
+        from .derived import derived
+
+        assert self.z_lo is not None and self.z_hi is not None
+        z_lo, z_hi = self.z_lo, self.z_hi
+        return derived(self, "layer-extent-bounds", None,
+                       lambda: layer_extent_bounds(self.data, z_lo, z_hi))
+
+    def same_clearance(self, reach_a: tuple[float, float], reach_b: tuple[float, float],
+                       margin_m: float, segment_slack_m: float | None = None) -> bool:
+        """Whether :meth:`clearance_mask` is the same for the two vertical reaches ``(lo,
+        hi)`` (m) without computing either: every cell's obstacles are at the same vertical
+        gaps from both (with the extents), or every level's obstacles are (without). A
+        level-change restriction equals its level's node restriction when this holds for
+        the level's altitude and the segment up to the next level (ground-standing
+        buildings), which spares its distance transform."""
+        slack = self.resolution / math.sqrt(2.0) if segment_slack_m is None else segment_slack_m
+        R = float(margin_m) + float(slack)
+        if self.z_lo is not None and self.z_hi is not None:
+            from ._edt import same_gaps
+
+            return same_gaps(self.data, self.z_lo, self.z_hi, reach_a, reach_b, R,
+                             self.resolution / 2.0, self._extent_bounds())
+        lv = self.levels
+        nl = self.n_levels
+        for Lp in range(nl):
+            if not self.data[Lp].any():
+                continue
+            olo = lv[Lp - 1] if Lp > 0 else -math.inf
+            ohi = lv[Lp + 1] if Lp + 1 < nl else math.inf
+            ga, gb = (max(0.0, olo - hi, lo - ohi) for lo, hi in (reach_a, reach_b))
+            if (ga < R or gb < R) and ga != gb:
+                return False
+        return True
 
     def square_distance(self, level: int) -> np.ndarray:
         """Distance (m) from each cell centre of ``level`` to the nearest occupied cell's

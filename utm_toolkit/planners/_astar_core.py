@@ -407,6 +407,12 @@ class Workspace:
             from ..errors import ResourceError
 
             raise ResourceError(f"a {nl}x{ny}x{nx} grid has more than 2^31 cells")
+        from ..geometry.grid import check_allocation
+
+        # g, parent and stamp per padded node, and the padded restrictions it searches
+        check_allocation(n * 18.0, f"the plain A* (search=plain) on a {nl}x{ny}x{nx} grid",
+                         hint="use the jump-point search (search=jps), a coarser "
+                         "--resolution or smaller bounds")
         self.g = np.empty(n, np.float64)
         self.parent = np.empty(n, np.int32)
         self.stamp = np.zeros(n, np.int32)  # see astar_search; BLOCKED_MARK = restricted

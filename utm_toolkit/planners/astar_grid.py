@@ -7,6 +7,12 @@ allowed) the jump-point search of :mod:`._jps_core`, which returns the same opti
 the plain A* of :mod:`._astar_core` while expanding only jump points, on bit-packed
 restrictions (1 bit per node) and a workspace that holds only the nodes it touches; the plain
 A* serves ``search=plain`` and the no-corner-cutting rule.
+
+astar3d on a large lattice (``suboptimality`` auto: 2e7 nodes or more) whose levels are
+nested (ground-standing buildings) uses the nested-levels search of :mod:`._nested`: the
+levels' 2D optima bound the 3D optimum from below, and the best level's route, refined into
+the cheapest 3D route over its cells, is returned when within 1 % of that bound (the exact
+3D search runs otherwise); ``info`` reports the bound and the gap.
 """
 
 from __future__ import annotations

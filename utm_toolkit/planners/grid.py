@@ -289,6 +289,22 @@ def _restricted(components: tuple[tuple[OccupancyGrid, float], ...], lo_m: float
     return out
 
 
+def _node_restrictions(g: OccupancyGrid, comps: tuple[tuple[OccupancyGrid, float], ...]
+                       ) -> np.ndarray:
+    """``blocked[L]`` of every level; with one component (one margin) shared by the lattices
+    of that grid and margin (astar2d's and astar3d's), never written to."""
+    def build() -> np.ndarray:
+        out = np.stack([_restricted(comps, h, h) for h in g.levels]).astype(np.uint8)
+        out.flags.writeable = False
+        return out
+
+    if len(comps) == 1 and comps[0][0] is g:
+        from ..geometry.derived import derived
+
+        return derived(g, "lattice-node-restrictions", float(comps[0][1]), build)
+    return build()
+
+
 def prepare_lattice(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
                     paper_inflation: int = -1, three_d: bool = True,
                     components: tuple[tuple[OccupancyGrid, float], ...] = ()) -> Lattice:
@@ -300,7 +316,10 @@ def prepare_lattice(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
     """
     t0 = time.perf_counter()
     nl, ny, nx = grid.shape
-    check_allocation(nl * ny * nx * 30.0, f"a grid planner on a {nl}x{ny}x{nx} grid")
+    # node and level-change restrictions, their padded copies, one level's transients (the
+    # plain A*'s workspace checks its own; the jump-point search's bit planes are 1/8 byte)
+    check_allocation(nl * ny * nx * 4.5 + ny * nx * 24.0,
+                     f"a grid planner on a {nl}x{ny}x{nx} grid")
     if paper_inflation >= 0:
         g = grid.inflate_paper(paper_inflation).reduce(reduce)
         blocked = g.data.astype(np.uint8)
@@ -314,10 +333,16 @@ def prepare_lattice(grid: OccupancyGrid, margin_m: float, *, reduce: int = 1,
         comps = tuple((c.reduce(reduce), float(m)) for c, m in components) or \
             ((g, float(margin_m)),)
         margin = max(m for _, m in comps)
-        blocked = np.stack([_restricted(comps, h, h) for h in g.levels]).astype(np.uint8)
+        blocked = _node_restrictions(g, comps)
         if three_d and g.n_levels > 1:
-            between = np.stack([_restricted(comps, g.levels[L], g.levels[L + 1])
-                                for L in range(g.n_levels - 1)]).astype(np.uint8)
+            lv = g.levels
+            # a level-change restriction is its level's own when the obstacles are at the
+            # same vertical gaps from the segment as from its foot (no distance transform)
+            between = np.stack([
+                blocked[L] if all(c.same_clearance((lv[L], lv[L]), (lv[L], lv[L + 1]), m)
+                                  for c, m in comps)
+                else _restricted(comps, lv[L], lv[L + 1]).astype(np.uint8)
+                for L in range(g.n_levels - 1)]).astype(np.uint8)
         else:
             between = np.zeros((0, g.shape[1], g.shape[2]), np.uint8)
         certified = True
