@@ -38,8 +38,8 @@ def test_bad_sources_are_one_line_exit_2(argv: list[str], message: str,
 
 def test_compare_resolution_is_the_grid_planners_cell_size(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     """`utm compare --resolution` sets every grid planner's cell size (recorded in its
-    config), leaves OMPL planners alone, equals the planner option, and a map stack keeps
-    its own cells."""
+    config), an OMPL planner's lattice cell size (not its motion-check spacing), equals the
+    planner option, and a map stack keeps its own cells."""
     base = ["compare", "--world", "city:7:300", "--pairs", "2", "--margin", "2",
             "--no-figures", "--no-progress"]
     assert main([*base, "--planners", "astar3d,rrtconnect", "--resolution", "2",
@@ -52,6 +52,8 @@ def test_compare_resolution_is_the_grid_planners_cell_size(tmp_path, capsys) -> 
     grid = [r for r in a if r["planner"] == "astar3d"]
     assert {r["options"].get("resolution_m") for r in grid} == {2.0}
     assert all("resolution_m" not in r["options"] for r in a if r["planner"] == "rrtconnect")
+    assert {r["options"].get("lattice_resolution_m") for r in a
+            if r["planner"] == "rrtconnect"} == {2.0}
     assert [r["length_m"] for r in grid] == [r["length_m"] for r in b]
     assert all(r["status"] == "solved" for r in grid)
     assert main(["compare", "--world", str(paper_maps_dir()), "--planners", "astar3d",

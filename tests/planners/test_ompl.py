@@ -327,6 +327,9 @@ _SCRIPT = textwrap.dedent("""
             opts["max_checks"] = 5000
         r = plan(p, n, **opts)
         print("RESULT", n, r.status)
+        if not NAMES:  # lattice validity: a Python MotionValidator subclass inside OMPL
+            r = plan(p, n, validity="lattice", cache_dir="off", **opts)
+            print("LATTICE", n, r.status, r.info.get("validity"))
 """)
 
 
@@ -340,7 +343,10 @@ def test_logging_silenced_and_no_nanobind_leaks() -> None:
     assert out.returncode == 0, out.stderr
     results = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT")]
     assert len(results) == len(ompl_rrt.available_planners())
-    others = [ln for ln in out.stdout.splitlines() if not ln.startswith("RESULT")]
+    lattice = [ln for ln in out.stdout.splitlines() if ln.startswith("LATTICE")]
+    assert len(lattice) == len(results) and all(ln.endswith(" lattice") for ln in lattice)
+    others = [ln for ln in out.stdout.splitlines()
+              if not ln.startswith(("RESULT", "LATTICE"))]
     assert others == [] and out.stderr == "", (others, out.stderr[:2000])
 
 

@@ -73,8 +73,8 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
                    help="planning time budget (s, default 10)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--resolution", type=float, metavar="M",
-                   help="cell size (m) of the grid planners' raster of any world (default 1); "
-                   ".npy grids: their cell size")
+                   help="cell size (m) of the grid planners' raster of any world and of the "
+                   "OMPL planners' lattice validity (default 1); .npy grids: their cell size")
     p.add_argument("--origin", metavar="X,Y", help=".npy grids: world position of cell (0,0)")
     p.add_argument("--levels", metavar="A:B:STEP|A,B,..",
                    help=".npy grids and geodata: level altitudes (m)")
@@ -185,8 +185,9 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     opts = planner_options(args)
     res = getattr(args, "resolution", None)
     grid_planner = is_grid_planner(args.planner)
-    if res is not None and grid_planner:
-        opts.setdefault("resolution_m", res)
+    res_option = resolution_option(args.planner)
+    if res is not None and res_option is not None:
+        opts.setdefault(res_option, res)
     planner = make_planner(args.planner, **opts)
     airspace = Airspace.parse(args.airspace)  # before the (slow) world load
     source = load_source(args)
@@ -221,6 +222,22 @@ def check_grid_resolution(source: Any, res: float | None) -> None:
         raise InputError(f"--resolution {res:g}: {source.name} is a grid of "
                          f"{source.grid.resolution:g} m cells (its own metadata); omit "
                          "--resolution or give that value")
+
+
+def resolution_option(name: str) -> str | None:
+    """The option of planner ``name`` that ``--resolution`` sets: a grid planner's cell size
+    (``resolution_m``), an OMPL planner's lattice cell size (``lattice_resolution_m``, used
+    by its lattice validity), or None."""
+    from ..planners.registry import get_planner_class
+
+    if is_grid_planner(name):
+        return "resolution_m"
+    try:
+        cls = get_planner_class(name)
+    except Exception:  # an unknown name: make_planner reports it
+        return None
+    names = {o.name for o in getattr(cls, "options", ())}
+    return "lattice_resolution_m" if "lattice_resolution_m" in names else None
 
 
 def is_grid_planner(name: str) -> bool:

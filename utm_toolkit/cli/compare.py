@@ -23,8 +23,8 @@ from ._common import (
     add_engine_arguments,
     check_arg,
     check_grid_resolution,
-    is_grid_planner,
     load_source,
+    resolution_option,
     split_option,
 )
 
@@ -85,10 +85,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     # Planners and airspace first: a typo should not wait for a world to load.
     specs = parse_planner_list(args.planners)
     res = check_arg(args, "resolution", MIN_RESOLUTION_M, MAX_RESOLUTION_M, unit="m")
-    if res is not None:  # the grid planners' cell size, unless a planner's own option says
-        for name, opts in specs:
-            if is_grid_planner(name):
-                opts.setdefault("resolution_m", res)
+    if res is not None:  # the grid planners' (and OMPL's lattice) cell size, unless a
+        for name, opts in specs:  # planner's own option says
+            option = resolution_option(name)
+            if option is not None:
+                opts.setdefault(option, res)
     configs = normalize_planners(specs)
     from ..planners.base import Airspace
 
@@ -192,8 +193,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--margin", type=float, default=None, metavar="M",
                    help="minimum clearance from buildings (m, default 0)")
     p.add_argument("--resolution", type=float, metavar="M",
-                   help="cell size (m) of the grid planners' raster (default 1; a map stack "
-                        "keeps its own)")
+                   help="cell size (m) of the grid planners' raster and of the OMPL "
+                        "planners' lattice validity (default 1; a map stack keeps its own)")
     p.add_argument("--regulation", metavar="NAME",
                    help="regulation profile giving per-building margins")
     p.add_argument("--time-budget", type=float, default=10.0, metavar="S",

@@ -75,6 +75,7 @@ from .base import (
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.clearance import ClearanceModel
+    from .grid import Lattice
 
 #: The OMPL geometric planners we wrap: class name -> optimising (uses the objective).
 OMPL_PLANNERS: dict[str, bool] = {
@@ -137,6 +138,19 @@ class _Field:
                 int(np.clip(ijk[0], 0, nx - 1)))
 
 
+def _field_spacing(lo: np.ndarray, hi: np.ndarray, max_points: int, h_min: float
+                   ) -> tuple[float, np.ndarray]:
+    """Vertex spacing (m) and vertex counts (x, y, z) of the field :func:`_build_field`
+    samples on the box ``lo``-``hi`` with about ``max_points`` vertices."""
+    vol = float(np.prod(hi - lo))
+    h = max((vol / max_points) ** (1 / 3), h_min)
+    n = np.maximum(np.ceil((hi - lo) / h).astype(int) + 1, 2)
+    while int(np.prod(n)) > max_points * 1.5:  # ceil() may overshoot on thin boxes
+        h *= 1.1
+        n = np.maximum(np.ceil((hi - lo) / h).astype(int) + 1, 2)
+    return float(h), n
+
+
 def _build_field(ex: ClearanceModel, lo: np.ndarray, hi: np.ndarray, max_points: int,
                  h_min: float, tau: float, coarse: int = 4) -> _Field:
     """Sample the excess on a vertex grid of about ``max_points`` vertices.
@@ -147,12 +161,7 @@ def _build_field(ex: ClearanceModel, lo: np.ndarray, hi: np.ndarray, max_points:
     "certainly valid" test ``e(v) - r >= pad`` is used, and ``tau >= pad`` keeps the
     "certainly invalid" test from firing on a bound); every other vertex is exact.
     """
-    vol = float(np.prod(hi - lo))
-    h = max((vol / max_points) ** (1 / 3), h_min)
-    n = np.maximum(np.ceil((hi - lo) / h).astype(int) + 1, 2)
-    while int(np.prod(n)) > max_points * 1.5:  # ceil() may overshoot on thin boxes
-        h *= 1.1
-        n = np.maximum(np.ceil((hi - lo) / h).astype(int) + 1, 2)
+    h, n = _field_spacing(lo, hi, max_points, h_min)
     axes = [lo[i] + h * np.arange(n[i]) for i in range(3)]  # x, y, z
     # Coarse pass: vertices 0, k, 2k, ... (and the last one) of each axis.
     cidx = [np.unique(np.r_[np.arange(0, n[i], coarse), n[i] - 1]) for i in range(3)]
@@ -237,6 +246,128 @@ def _connected(fld: _Field, a: np.ndarray, b: np.ndarray, flat: bool = False) ->
     return bool(la != 0 and la == lb)
 
 
+# ============================================================================ lattice
+#: Namespace of the connected components cached on a grid planner's lattice.
+_LABELS_NS = "planner:ompl-lattice-labels"
+
+
+def _lattice_labels(lat: Lattice, L: int) -> tuple[int, np.ndarray | None]:
+    """Connected components (8-connectivity) of the free cells of level ``L`` of ``lat``:
+    their number and the label array (0 = blocked), or None for the array when the level
+    has one component (every free cell is connected to every other). Cached on ``lat``."""
+
+    def build() -> tuple[int, np.ndarray | None]:
+        from scipy import ndimage
+
+        labels, n = ndimage.label(lat.blocked[L] == 0, structure=np.ones((3, 3), bool))
+        if n <= 1:
+            return int(n), None
+        dtype = np.uint8 if n < 2**8 else np.uint16 if n < 2**16 else np.int32
+        return int(n), labels.astype(dtype, copy=False)
+
+    from ..geometry.derived import derived
+
+    return derived(lat, _LABELS_NS, L, build)
+
+
+def _lattice_component(lat: Lattice, L: int, iy: int, ix: int) -> int:
+    """The component label of free cell (iy, ix) of level ``L`` (see :func:`_lattice_labels`)."""
+    n, labels = _lattice_labels(lat, L)
+    return 1 if labels is None else int(labels[iy, ix])
+
+
+def _lattice_attach(lat: Lattice, L: int, model: ClearanceModel, p: np.ndarray
+                    ) -> tuple[np.ndarray, float, int, int] | None:
+    """Where hover point ``p`` (at level ``L``'s altitude) joins the free cells of level
+    ``L``: ``p`` itself when its cell is free, else the nearest free cell centre whose
+    straight segment from ``p`` keeps every margin exactly (``excess_segments >= 0``),
+    searched within a few margins like the grid planners' terminals. Returns (attach point,
+    distance, iy, ix) or None."""
+    g = lat.grid
+    res = g.resolution
+    _, ny, nx = lat.shape
+    iy, ix = g.cell_of(float(p[0]), float(p[1]))
+    inside = 0 <= iy < ny and 0 <= ix < nx
+    if inside and not lat.blocked[L, iy, ix]:
+        return np.asarray(p, float).copy(), 0.0, iy, ix
+    radius = min(max(4.0 * res, 3.0 * model.max_margin_m + 2.0 * res), 100.0 * res)
+    r = int(math.ceil(radius / res))
+    y0, y1 = max(iy - r, 0), min(iy + r + 1, ny)
+    x0, x1 = max(ix - r, 0), min(ix + r + 1, nx)
+    if y0 >= y1 or x0 >= x1:
+        return None
+    fy, fx = np.nonzero(lat.blocked[L, y0:y1, x0:x1] == 0)
+    fy, fx = fy + y0, fx + x0
+    cx, cy = g.cell_center(fy, fx)
+    cx, cy = np.atleast_1d(cx), np.atleast_1d(cy)
+    d = np.hypot(cx - p[0], cy - p[1])
+    order = np.flatnonzero(d <= radius)
+    order = order[np.argsort(d[order], kind="stable")]
+    z = float(p[2])
+    for k0 in range(0, len(order), 32):  # exact checks in batches, nearest first
+        idx = order[k0:k0 + 32]
+        B = np.column_stack([cx[idx], cy[idx], np.full(len(idx), z)])
+        ok = model.excess_segments(np.repeat(np.asarray(p, float)[None], len(B), 0), B) >= 0
+        hit = np.flatnonzero(ok)
+        if len(hit):
+            j = int(idx[hit[0]])
+            return B[hit[0]].copy(), float(d[j]), int(fy[j]), int(fx[j])
+    return None
+
+
+def _make_lattice_checker(mask: np.ndarray, ox: float, oy: float, res: float,
+                          stats: dict[str, Any]) -> Callable[[Any], bool]:
+    """The validity callback of lattice mode: state (x, y) is valid iff its cell of
+    ``mask`` (one level's ``blocked``, origin ``ox, oy``, cells of ``res`` m) is free."""
+    ny, nx = mask.shape
+    flat = memoryview(np.ascontiguousarray(mask, dtype=np.uint8).reshape(-1))  # type: ignore[arg-type]
+    inv = 1.0 / res
+    counts = [0, 0, 0]  # [checks (states + motions), exact fallbacks (none), motions]
+
+    def valid(s: Any) -> bool:
+        counts[0] += 1
+        u = (s[0] - ox) * inv
+        v = (s[1] - oy) * inv
+        if not (0.0 <= u < nx and 0.0 <= v < ny):
+            return False
+        return not flat[int(v) * nx + int(u)]
+
+    stats["_counts"] = counts
+    return valid
+
+
+_MOTION_VALIDATOR: list[type] = []
+
+
+def _lattice_motion_validator(ob: Any, si: Any, mask: np.ndarray, ox: float, oy: float,
+                              res: float, counts: list[int]) -> Any:
+    """An ``ompl.base.MotionValidator`` whose ``checkMotion(s1, s2)`` accepts a motion iff
+    every cell of ``mask`` the segment passes through is free (:mod:`._lattice_motion`):
+    one compiled call per motion. OMPL's 3-argument overload (with ``lastValid``) is
+    forwarded by the bindings to this one and leaves ``lastValid`` untouched, so planners
+    that keep partial motions (the KPIECE family) discard them instead."""
+    from ._lattice_motion import segment_free
+
+    if not _MOTION_VALIDATOR:
+        class LatticeMotionValidator(ob.MotionValidator):  # type: ignore[misc, name-defined]
+            def __init__(self, si: Any, mask: np.ndarray, ox: float, oy: float, res: float,
+                         counts: list[int]) -> None:
+                super().__init__(si)
+                self._args = (np.ascontiguousarray(mask, dtype=np.uint8), float(ox),
+                              float(oy), float(res))
+                self._counts = counts
+
+            def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 - OMPL's name
+                c = self._counts
+                c[0] += 1
+                c[2] += 1
+                m, x0, y0, h = self._args
+                return bool(segment_free(m, x0, y0, h, s1[0], s1[1], s2[0], s2[1]))
+
+        _MOTION_VALIDATOR.append(LatticeMotionValidator)
+    return _MOTION_VALIDATOR[0](si, mask, ox, oy, res, counts)
+
+
 # ============================================================================ planners
 _COMMON_OPTIONS: tuple[Option, ...] = (
     Option("simplify", bool, True, "shorten the route with OMPL's PathSimplifier (simplifyMax)"),
@@ -251,7 +382,25 @@ _COMMON_OPTIONS: tuple[Option, ...] = (
            "distance-field vertices (memory/precompute vs exact fallbacks)", min=1000,
            max=50_000_000),
     Option("verbose", bool, False, "let OMPL print its log messages"),
+    Option("validity", str, "auto",
+           "how states and motions are checked: 'field' (the excess field, exact fallback), "
+           "'lattice' (the grid planners' lattice of each flight level; levels airspace "
+           "only) or 'auto' (lattice where the field would be coarser than the margin)",
+           choices=("auto", "field", "lattice")),
+    Option("lattice_resolution_m", float, 0.0,
+           "lattice validity: cell size (m) of the lattice (0 = the grid planners' default, "
+           "1 m)", min=0.0, max=1000.0),
+    Option("cache_dir", str, "",
+           "lattice validity: directory of the disk cache of large prepared lattices, shared "
+           "with the grid planners ('' = $UTM_CACHE_DIR or ~/.cache/utm-toolkit; 'off' = no "
+           "cache)"),
 )
+#: ``validity='auto'`` keeps the field while its vertex spacing is at most this many lattice
+#: cells (and at most the smallest margin): small worlds (the paper's 200 m city: about
+#: 2.1 m) keep the field, whose free space is not shrunk by a cell slack.
+AUTO_LATTICE_CELLS = 4.0
+#: Per-solve counters copied into each entry of ``info['levels']``.
+_LEVEL_INFO = ("validity_checks", "motion_checks", "solve_ms", "simplify_ms", "certify_ms")
 #: Default work budget of the optimising planners (validity checks): they would otherwise
 #: improve until the time budget, and a time-limited run is not reproducible.
 OPTIMIZING_MAX_CHECKS = 200_000
@@ -290,10 +439,15 @@ class _Query:
     s_res: float  # motion-check spacing (m)
     pad: float  # states keep excess >= pad
     model: ClearanceModel
-    fld: _Field
+    fld: _Field | None  # field validity (None in lattice mode)
     deadline: float  # time.perf_counter() value at which the query's budget runs out
     t0: float  # time.perf_counter() when this solve started
     info: dict[str, Any] = field(default_factory=dict)
+    lat: Lattice | None = None  # lattice validity: the lattice and the level's index
+    level: int = -1
+    s_att: np.ndarray | None = None  # lattice validity: where OMPL starts/ends (free cells)
+    g_att: np.ndarray | None = None
+    cells: tuple[int, int, int, int] = (0, 0, 0, 0)  # (iy, ix) of s_att, then of g_att
 
     def point(self, st: Any) -> list[float]:
         """A state as a 3D world point."""
@@ -302,13 +456,16 @@ class _Query:
 
 @dataclass(frozen=True)
 class _Prepared:
-    """What :meth:`OMPLPlanner.prepare` makes: the world box and its excess field."""
+    """What :meth:`OMPLPlanner.prepare` makes: the world box and its excess field (field
+    validity) or the grid planners' lattice of the flight levels (lattice validity)."""
 
     lo: np.ndarray
     hi: np.ndarray
     s_res: float
-    fld: _Field
-    field_ms: float
+    fld: _Field | None
+    field_ms: float  # build time of the field, or of the lattice and its components
+    validity: str = "field"
+    lat: Lattice | None = None
 
 
 class OMPLPlanner(BasePlanner):
@@ -327,14 +484,91 @@ class OMPLPlanner(BasePlanner):
         # Fine enough not to close passages a margin-wide gap apart, coarse enough to be fast.
         return float(np.clip(0.5 * model.min_margin_m, 0.002 * extent, 0.02 * extent))
 
+    @property
+    def lattice_resolution_m(self) -> float:
+        """Cell size (m) of the lattice of lattice validity (the option, default 1 m)."""
+        from .grid import DEFAULT_RESOLUTION_M
+
+        return float(self.config["lattice_resolution_m"]) or DEFAULT_RESOLUTION_M
+
+    def validity(self, problem: Problem) -> str:
+        """``"lattice"`` or ``"field"``: the ``validity`` option, resolved for ``problem``.
+        ``auto`` picks the lattice in the ``levels`` airspace when the excess field's vertex
+        spacing for this world exceeds both the smallest margin and
+        :data:`AUTO_LATTICE_CELLS` lattice cells (the field is then too coarse to decide most
+        states near buildings: they fall back to the exact distance) and the lattice fits the
+        memory budget; the field otherwise (always in a band)."""
+        v = str(self.config["validity"])
+        kind = problem.space.kind
+        if v == "lattice" and kind != "levels":
+            raise InputError(
+                f"option 'validity' of planner {self.name!r}: 'lattice' plans on the flight "
+                f"levels only (the lattice knows their altitudes, not a band's), airspace "
+                f"{problem.space} is a band; use validity='field' or 'auto' there")
+        if v != "auto":
+            return v
+        world, model = problem.world, problem.clearance
+        if kind != "levels" or world is None or model is None:
+            return "field"
+        b = world.bounds
+        lo, hi = np.array(b[:3], float), np.array(b[3:], float)
+        s_res = self._resolution(model, float(np.linalg.norm(hi - lo)))
+        h, _ = _field_spacing(lo, hi, int(self.config["field_points"]), 0.5 * s_res)
+        res = self.lattice_resolution_m
+        if h <= max(model.min_margin_m, AUTO_LATTICE_CELLS * res):
+            return "field"
+        from .grid import memory_limit_bytes, planning_bytes
+
+        groups = 1 if model.uniform else 1 + len(model.groups)
+        n_levels = len(problem.space.levels_within(world.levels))
+        if planning_bytes(world, res, n_levels, three_d=False, groups=groups) > \
+                memory_limit_bytes():
+            return "field"
+        return "lattice"
+
+    def _grid_planner(self) -> Any:
+        """The astar2d instance whose prepared lattice lattice validity uses (its cache,
+        in memory and on disk, is the astar2d planner's)."""
+        gp = self.__dict__.get("_lattice_planner")
+        if gp is None:
+            from .registry import make_planner
+
+            gp = make_planner("astar2d", resolution_m=float(self.config["lattice_resolution_m"]),
+                              cache_dir=str(self.config["cache_dir"]))
+            self.__dict__["_lattice_planner"] = gp
+        return gp
+
+    def _prepare_lattice(self, problem: Problem) -> _Prepared:
+        """Lattice validity: the grid planners' 2D lattice of the problem's flight levels
+        (astar2d's preparation) and the connected components of each level's free cells."""
+        from ..geometry.derived import peek
+
+        world = problem.world
+        assert world is not None
+        b = world.bounds
+        lo, hi = np.array(b[:3], float), np.array(b[3:], float)
+        t = time.perf_counter()
+        # the lattice of the World (a grid given with the problem has its own semantics)
+        lat = self._grid_planner().prepare(
+            dataclasses.replace(problem, grid=None) if problem.grid is not None else problem)
+        levels = range(lat.shape[0])
+        self.last_prepare_reused = all(peek(lat, _LABELS_NS, L) is not None for L in levels)
+        for L in levels:
+            _lattice_labels(lat, L)
+        ms = (time.perf_counter() - t) * 1e3
+        return _Prepared(lo, hi, float(lat.grid.resolution), None, ms, "lattice", lat)
+
     def prepare(self, problem: Problem) -> _Prepared:
-        """The excess field over the world's box (ground to ceiling), built once per world and
-        settings (the expensive part: one exact ``world.distance`` per vertex), cached on the
-        World and shared by every OMPL planner and airspace."""
+        """Field validity: the excess field over the world's box (ground to ceiling), built
+        once per world and settings (the expensive part: one exact ``world.distance`` per
+        vertex), cached on the World and shared by every OMPL planner and airspace. Lattice
+        validity: the grid planners' lattice (see :meth:`_prepare_lattice`); no field."""
         if problem.world is None:
             raise InputError(f"planner {self.name!r} needs a Problem with a world (buildings)")
         model = problem.clearance
         assert model is not None
+        if self.validity(problem) == "lattice":
+            return self._prepare_lattice(problem)
         b = problem.world.bounds
         lo, hi = np.array(b[:3], float), np.array(b[3:], float)
         s_res = self._resolution(model, float(np.linalg.norm(hi - lo)))
@@ -360,6 +594,9 @@ class OMPLPlanner(BasePlanner):
 
         for obj in list(self._prepared_on):
             clear(obj, "planner:ompl-field")
+        gp = self.__dict__.get("_lattice_planner")
+        if gp is not None:
+            gp.clear()
         super().clear()
 
     # ------------------------------------------------------------------ layers
@@ -441,7 +678,12 @@ class OMPLPlanner(BasePlanner):
             if q is None:
                 column_errors.append(why)
                 continue
-            if not _connected(q.fld, q.s0, q.g0, flat):
+            if q.lat is not None:
+                res = self._lattice_disconnected(q)
+                if res is None:
+                    res = self._solve_isolated(q) if self.ompl_class in _CRASH_PRONE else \
+                        self._solve(q)
+            elif q.fld is not None and not _connected(q.fld, q.s0, q.g0, flat):
                 q.info["proof"] = ("distance-field connectivity: start and goal regions are "
                                    "disjoint")
                 res = self.result(problem, NO_PATH, time_ms=(time.perf_counter() - q.t0) * 1e3,
@@ -455,7 +697,8 @@ class OMPLPlanner(BasePlanner):
             outcomes.append(res)
             tried.append({"altitude_m": cruise if flat else None, "status": res.status.value,
                           "length_m": res.length_m if res.solved else None,
-                          "time_ms": res.time_ms})
+                          "time_ms": res.time_ms,
+                          **{k: res.info[k] for k in _LEVEL_INFO if k in res.info}})
             if res.solved and (best is None or res.length_m < best.length_m - 1e-9):
                 best = res
         ms = (time.perf_counter() - t_start) * 1e3
@@ -492,6 +735,8 @@ class OMPLPlanner(BasePlanner):
                     return None, (
                         f"{what}'s vertical column at ({p[0]:g}, {p[1]:g}) up to "
                         f"{max(col[0][2], col[1][2]):g} m comes {-e_c:.3f} m inside the margin")
+        if prep.lat is not None:
+            return self._pose_lattice(problem, prep, model, cruise, s0, g0, pre, post, deadline)
         e_ends = model.excess_points(np.vstack([s0, g0]))
         s_res = prep.s_res
         # The hover points must pass the padded check; shrink the spacing if they are close.
@@ -506,15 +751,69 @@ class OMPLPlanner(BasePlanner):
             lo = np.array([b[0][0], b[0][1], zlo])
             hi = np.array([b[1][0], b[1][1], zhi])
         fld = prep.fld
+        assert fld is not None
         q = _Query(problem, 2 if flat else 3, cruise, lo, hi, s0, g0, pre, post, 2.0 * pad,
                    pad, model, fld, deadline, time.perf_counter())
         q.info.update({
-            "ompl_planner": self.ompl_class, "resolution_m": q.s_res, "pad_m": pad,
+            "ompl_planner": self.ompl_class, "validity": "field", "resolution_m": q.s_res,
+            "pad_m": pad,
             "cruise_altitude_m": cruise, "field_spacing_m": fld.h,
             "field_shape": list(fld.shape), "field_ms": prep.field_ms,
             "field_reused": self.last_prepare_reused,
         })
         return q, ""
+
+    def _pose_lattice(self, problem: Problem, prep: _Prepared, model: ClearanceModel,
+                      cruise: float, s0: np.ndarray, g0: np.ndarray, pre: list[np.ndarray],
+                      post: list[np.ndarray], deadline: float) -> tuple[_Query | None, str]:
+        """The query of one flight level under lattice validity: the hover points attached
+        to free cells of the level (see :func:`_lattice_attach`), or None and why."""
+        lat = prep.lat
+        assert lat is not None
+        near = [k for k, h in enumerate(lat.levels) if abs(h - cruise) <= 1e-6]
+        if not near:  # cannot happen: the lattice is rasterised at the airspace's levels
+            return None, f"the lattice has no level at {cruise:g} m"
+        L = near[0]
+        att = []
+        for what, p, hover in (("start", problem.start, s0), ("goal", problem.goal, g0)):
+            a = _lattice_attach(lat, L, model, hover)
+            if a is None:
+                return None, (
+                    f"{what} ({p[0]:g}, {p[1]:g}, {p[2]:g}): no free cell of the "
+                    f"{lat.grid.resolution:g} m lattice at {cruise:g} m is joined to the point "
+                    f"above it by a straight leg that keeps the margin (within a few margins); "
+                    f"validity='field' or a finer lattice_resolution_m may join it")
+            att.append(a)
+        s_res = float(lat.grid.resolution)
+        lo, hi = prep.lo[:2].copy(), prep.hi[:2].copy()
+        q = _Query(problem, 2, cruise, lo, hi, s0, g0, pre, post, s_res, 0.0, model, None,
+                   deadline, time.perf_counter(), lat=lat, level=L, s_att=att[0][0],
+                   g_att=att[1][0], cells=(att[0][2], att[0][3], att[1][2], att[1][3]))
+        q.info.update({
+            "ompl_planner": self.ompl_class, "validity": "lattice", "resolution_m": s_res,
+            "lattice_resolution_m": s_res, "cruise_altitude_m": cruise,
+            "lattice_shape": list(lat.shape), "lattice_ms": prep.field_ms,
+            "lattice_reused": self.last_prepare_reused,
+            "attach_m": [att[0][1], att[1][1]],
+        })
+        return q, ""
+
+    def _lattice_disconnected(self, q: _Query) -> PlanResult | None:
+        """A failed result when the attached start and goal lie in different components of
+        the level's free cells (not a proof that no route exists: the lattice is
+        conservative), else None."""
+        lat = q.lat
+        assert lat is not None
+        siy, six, giy, gix = q.cells
+        if _lattice_component(lat, q.level, siy, six) == \
+                _lattice_component(lat, q.level, giy, gix):
+            return None
+        res = lat.grid.resolution
+        return self.result(
+            q.problem, FAILED, time_ms=(time.perf_counter() - q.t0) * 1e3, info=q.info,
+            message=f"the {res:g} m lattice at {q.z_fixed:g} m does not connect the start and "
+            f"the goal (its free cells are a conservative subset of the airspace keeping the "
+            f"margin); validity='field' or a finer lattice_resolution_m may")
 
     def _solve_isolated(self, q: _Query) -> PlanResult:
         """Run :meth:`_solve` in a forked child so a crash inside OMPL becomes a failed run
@@ -563,7 +862,17 @@ class OMPLPlanner(BasePlanner):
         problem, s0, g0, ex, info, t0 = q.problem, q.s0, q.g0, q.model, q.info, q.t0
         dim = q.dim
         stats: dict[str, Any] = {}
-        checker = _make_checker(q.fld, ex, q.pad, stats, q.z_fixed if dim == 2 else None)
+        lat = q.lat
+        if lat is not None:
+            from ._lattice_motion import warm_up
+
+            warm_up()  # compile or load the traversal kernel (cached by numba)
+            mask = lat.blocked[q.level]
+            ox, oy = lat.grid.origin
+            checker = _make_lattice_checker(mask, ox, oy, lat.grid.resolution, stats)
+        else:
+            assert q.fld is not None
+            checker = _make_checker(q.fld, ex, q.pad, stats, q.z_fixed if dim == 2 else None)
         counts = stats["_counts"]
         # Seed before any OMPL object exists: the space's default projection (KPIECE) is
         # random too. OMPL ignores seed 0.
@@ -577,6 +886,10 @@ class OMPLPlanner(BasePlanner):
         space.setLongestValidSegmentFraction(q.s_res / space.getMaximumExtent())
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(checker)
+        mv = None  # kept alive (a Python object OMPL calls) until the solve is over
+        if lat is not None:
+            mv = _lattice_motion_validator(ob, si, mask, ox, oy, lat.grid.resolution, counts)
+            si.setMotionValidator(mv)
         si.setup()
 
         def state(p: np.ndarray) -> Any:
@@ -586,7 +899,10 @@ class OMPLPlanner(BasePlanner):
             return st
 
         pdef = ob.ProblemDefinition(si)
-        pdef.setStartAndGoalStates(state(s0), state(g0))
+        # lattice validity: OMPL plans between the free cells the hover points attach to
+        ompl_s = s0 if q.s_att is None else q.s_att
+        ompl_g = g0 if q.g_att is None else q.g_att
+        pdef.setStartAndGoalStates(state(ompl_s), state(ompl_g))
         obj = ob.PathLengthOptimizationObjective(si)
         if not self.optimizing:
             # Any solution satisfies the objective, so roadmap planners (PRM) stop at the first.
@@ -614,7 +930,10 @@ class OMPLPlanner(BasePlanner):
         info["ompl_status"] = str(status)
         info["validity_checks"] = int(counts[0])
         info["exact_fallbacks"] = int(counts[1])
+        if lat is not None:
+            info["motion_checks"] = int(counts[2])
         info["checks_per_s"] = counts[0] / solve_s if solve_s > 0 else None
+        info["solve_ms"] = solve_s * 1e3
         # What ended the solve: only "work budget" and "planner" runs are reproducible.
         info["stopped_by"] = ("work budget" if max_checks and counts[0] >= max_checks else
                               "time budget" if solve_s >= 0.999 * budget else "planner")
@@ -641,15 +960,21 @@ class OMPLPlanner(BasePlanner):
         info["raw_states"] = int(path.getStateCount())
         info["raw_length_m"] = float(path.length())
         if self.config["simplify"]:
+            t_simp = time.perf_counter()
             og.PathSimplifier(si).simplifyMax(path)
+            info["simplify_ms"] = (time.perf_counter() - t_simp) * 1e3
         pts = np.array([q.point(path.getState(i)) for i in range(path.getStateCount())])
-        # OMPL's goal test has a (tiny) tolerance: make the ends exactly the hover points.
+        # OMPL's goal test has a (tiny) tolerance: make the ends exactly the hover points
+        # (lattice validity: this splices in the legs from the hover points to the cells
+        # they attach to, checked exactly when attached and again below).
         if np.linalg.norm(pts[0] - s0) > 1e-9:
             pts = np.vstack([s0, pts])
         if np.linalg.norm(pts[-1] - g0) > 1e-9:
             pts = np.vstack([pts, g0])
         pts[0], pts[-1] = s0, g0
+        t_cert = time.perf_counter()
         pts, repairs, ok = _certify_and_repair(pts, ex, si, state, q.point, og, ob, q.deadline)
+        info["certify_ms"] = (time.perf_counter() - t_cert) * 1e3
         info["repaired_segments"] = repairs
         route = np.vstack([np.array(q.pre[:1]).reshape(-1, 3), pts,
                            np.array(q.post[-1:]).reshape(-1, 3)])
