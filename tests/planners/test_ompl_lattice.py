@@ -14,7 +14,10 @@ from utm_toolkit.compare import random_pairs  # noqa: E402
 from utm_toolkit.errors import InputError, PlanningError  # noqa: E402
 from utm_toolkit.geometry.loaders import load_world  # noqa: E402
 from utm_toolkit.geometry.world import World  # noqa: E402
-from utm_toolkit.planners._lattice_motion import segment_free  # noqa: E402
+from utm_toolkit.planners._lattice_motion import (  # noqa: E402
+    segment_free,
+    shorten_on_lattice,
+)
 from utm_toolkit.planners.base import FAILED, SOLVED, Problem  # noqa: E402
 from utm_toolkit.planners.registry import make_planner  # noqa: E402
 from utm_toolkit.planners.run import plan  # noqa: E402
@@ -68,6 +71,37 @@ def test_traversal_corners_and_edges() -> None:
     assert not segment_free(mask, 0.0, 0.0, 1.0, 0.5, 0.5, 3.5, 0.5)  # leaves the grid
     assert not segment_free(mask, 0.0, 0.0, 1.0, -0.2, 0.5, 0.5, 0.5)
     assert segment_free(mask, 0.0, 0.0, 1.0, 2.2, 0.3, 2.2, 0.3)  # a point
+
+
+def test_shortening_on_the_lattice_keeps_every_segment_free() -> None:
+    rng = np.random.default_rng(3)
+    mask = (rng.random((60, 60)) < 0.15).astype(np.uint8)
+    mask[:, 28:32] = 1
+    mask[50:54, 28:32] = 0  # one door in a wall
+    # a free staircase path from the west to the east through the door, cell by cell
+    free = [(iy, ix) for iy in range(60) for ix in range(60) if not mask[iy, ix]]
+    from scipy.sparse import lil_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    index = {c: k for k, c in enumerate(free)}
+    g = lil_matrix((len(free), len(free)))
+    for (iy, ix), k in index.items():
+        for dy, dx in ((0, 1), (1, 0)):
+            j = index.get((iy + dy, ix + dx))
+            if j is not None:
+                g[k, j] = g[j, k] = 1.0
+    a, b = index[min(c for c in free if c[1] == 2)], index[max(c for c in free if c[1] == 57)]
+    _, pred = shortest_path(g.tocsr(), indices=a, return_predecessors=True)
+    chain = [b]
+    while chain[-1] != a:
+        chain.append(int(pred[chain[-1]]))
+    P = np.array([[free[k][1] + 0.5, free[k][0] + 0.5] for k in reversed(chain)])
+    assert all(segment_free(mask, 0.0, 0.0, 1.0, *P[i], *P[i + 1]) for i in range(len(P) - 1))
+    Q = shorten_on_lattice(P, mask, 0.0, 0.0, 1.0)
+    assert np.array_equal(Q[0], P[0]) and np.array_equal(Q[-1], P[-1])
+    assert all(segment_free(mask, 0.0, 0.0, 1.0, *Q[i], *Q[i + 1]) for i in range(len(Q) - 1))
+    length = lambda X: float(np.hypot(*np.diff(X, axis=0).T).sum())  # noqa: E731
+    assert len(Q) < len(P) and length(Q) < 0.9 * length(P)
 
 
 @lru_cache(maxsize=1)

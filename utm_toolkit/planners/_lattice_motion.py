@@ -101,3 +101,74 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernel before any clock starts."""
     m = np.zeros((2, 2), np.uint8)
     segment_free(m, 0.0, 0.0, 1.0, 0.5, 0.5, 1.5, 1.5)
+    shorten_on_lattice(np.array([[0.5, 0.5], [1.5, 0.5], [1.5, 1.5]]), m, 0.0, 0.0, 1.0)
+
+
+#: Later vertices string pulling tries from each vertex (as :mod:`..smooth` does).
+SHORTEN_WINDOW = 64
+#: Relaxation rounds, at most, and the fractions of the way to the chord tried per vertex.
+SHORTEN_ROUNDS = 12
+SHORTEN_STEPS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125)
+
+
+@njit(cache=True, nogil=True)
+def _length(P: np.ndarray) -> float:  # pragma: no cover - compiled
+    s = 0.0
+    for k in range(len(P) - 1):
+        s += math.hypot(P[k + 1, 0] - P[k, 0], P[k + 1, 1] - P[k, 1])
+    return s
+
+
+@njit(cache=True, nogil=True)
+def _pull(P: np.ndarray, blocked: np.ndarray, ox: float, oy: float, res: float
+          ) -> np.ndarray:  # pragma: no cover - compiled
+    n = len(P)
+    keep = np.empty(n, np.int64)
+    m = 0
+    keep[m] = 0
+    m += 1
+    i = 0
+    while i < n - 1:
+        j = i + 1  # the path's own segment is free already
+        for c in range(min(n - 1, i + SHORTEN_WINDOW), i + 1, -1):
+            if segment_free(blocked, ox, oy, res, P[i, 0], P[i, 1], P[c, 0], P[c, 1]):
+                j = c
+                break
+        keep[m] = j
+        m += 1
+        i = j
+    return P[keep[:m]].copy()
+
+
+@njit(cache=True, nogil=True)
+def shorten_on_lattice(P: np.ndarray, blocked: np.ndarray, ox: float, oy: float,
+                       res: float) -> np.ndarray:  # pragma: no cover - compiled
+    """A 2D polyline (N, 2) whose segments are all free on ``blocked``, shortened the way
+    :mod:`utm_toolkit.planners.smooth` shortens against exact distances, with
+    :func:`segment_free` as the test: string pulling, then rounds of moving each interior
+    vertex towards its neighbours' chord as far as both of its segments stay free, each
+    followed by string pulling; ends kept. Every segment of the result is free."""
+    P = _pull(P.copy(), blocked, ox, oy, res)
+    for _ in range(SHORTEN_ROUNDS):
+        before = _length(P)
+        for parity in (1, 2):
+            for v in range(parity, len(P) - 1, 2):
+                ax, ay = P[v - 1, 0], P[v - 1, 1]
+                bx, by = P[v, 0], P[v, 1]
+                cx, cy = P[v + 1, 0], P[v + 1, 1]
+                acx, acy = cx - ax, cy - ay
+                den = max(acx * acx + acy * acy, 1e-18)
+                t = min(max(((bx - ax) * acx + (by - ay) * acy) / den, 0.0), 1.0)
+                qx, qy = ax + t * acx, ay + t * acy
+                for f in SHORTEN_STEPS:
+                    x = bx + f * (qx - bx)
+                    y = by + f * (qy - by)
+                    if segment_free(blocked, ox, oy, res, ax, ay, x, y) and \
+                            segment_free(blocked, ox, oy, res, x, y, cx, cy):
+                        P[v, 0] = x
+                        P[v, 1] = y
+                        break
+        P = _pull(P, blocked, ox, oy, res)
+        if before - _length(P) < 1e-4 * max(before, 1.0):
+            break
+    return P

@@ -370,7 +370,8 @@ def _lattice_motion_validator(ob: Any, si: Any, mask: np.ndarray, ox: float, oy:
 
 # ============================================================================ planners
 _COMMON_OPTIONS: tuple[Option, ...] = (
-    Option("simplify", bool, True, "shorten the route with OMPL's PathSimplifier (simplifyMax)"),
+    Option("simplify", bool, True, "shorten the route with OMPL's PathSimplifier (simplifyMax; "
+           "lattice validity: then string pulling and corner relaxation on the lattice)"),
     Option("range_m", float, 0.0, "planner step range (m); 0 = OMPL's default", min=0.0),
     Option("resolution_m", float, 0.0,
            "motion-check spacing s (m); states keep margin + s/2; 0 = derived from margin and "
@@ -400,7 +401,8 @@ _COMMON_OPTIONS: tuple[Option, ...] = (
 #: 2.1 m) keep the field, whose free space is not shrunk by a cell slack.
 AUTO_LATTICE_CELLS = 4.0
 #: Per-solve counters copied into each entry of ``info['levels']``.
-_LEVEL_INFO = ("validity_checks", "motion_checks", "solve_ms", "simplify_ms", "certify_ms")
+_LEVEL_INFO = ("validity_checks", "motion_checks", "solve_ms", "simplify_ms",
+               "lattice_shorten_ms", "certify_ms")
 #: Default work budget of the optimising planners (validity checks): they would otherwise
 #: improve until the time budget, and a time-limited run is not reproducible.
 OPTIMIZING_MAX_CHECKS = 200_000
@@ -964,6 +966,14 @@ class OMPLPlanner(BasePlanner):
             og.PathSimplifier(si).simplifyMax(path)
             info["simplify_ms"] = (time.perf_counter() - t_simp) * 1e3
         pts = np.array([q.point(path.getState(i)) for i in range(path.getStateCount())])
+        if lat is not None and self.config["simplify"] and len(pts) > 2:
+            from ._lattice_motion import shorten_on_lattice
+
+            t_short = time.perf_counter()
+            xy = shorten_on_lattice(np.ascontiguousarray(pts[:, :2]), mask, float(ox),
+                                    float(oy), float(lat.grid.resolution))
+            pts = np.column_stack([xy, np.full(len(xy), q.z_fixed)])
+            info["lattice_shorten_ms"] = (time.perf_counter() - t_short) * 1e3
         # OMPL's goal test has a (tiny) tolerance: make the ends exactly the hover points
         # (lattice validity: this splices in the legs from the hover points to the cells
         # they attach to, checked exactly when attached and again below).
