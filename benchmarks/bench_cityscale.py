@@ -14,7 +14,8 @@ process's maximum resident set) are its own:
    lattice, where it fits: the route lengths must be equal (the jump-point search is exact,
    not bounded). Grid routes are timed and compared unshortened (``smooth=False``: the
    lattice route, certified);
-4. **rrtconnect**: the first 3 pairs at the same margin (exact final certification).
+4. **rrtconnect**: the first 3 pairs at the same margin (lattice validity on astar2d's
+   reloaded lattice, prepared once; exact final certification).
 
 Targets (issue 12): astar3d and astar2d < 2 s wall per query, preparation < 60 s, reload
 < 5 s, peak memory < 6 GB; rrtconnect < 2 s median. Quick mode: ``city:7:2000``, 3 pairs.
@@ -84,11 +85,13 @@ def phase_queries(spec: str, cache: str, n: int, size: float, planners: list[str
         opts: dict[str, Any] = {}
         if name.startswith("astar"):
             opts = {"cache_dir": cache, "heuristic": "octile", "search": search}
+        else:  # OMPL's lattice validity reloads astar2d's lattice from the same cache
+            opts = {"cache_dir": cache}
         pl = make_planner(name, **opts)
+        t = time.perf_counter()
+        pl.prepare(Problem(*pairs[0], world=w, margin_m=MARGIN))
+        out[f"{name}_reload_s"] = time.perf_counter() - t
         if name.startswith("astar"):
-            t = time.perf_counter()
-            pl.prepare(Problem(*pairs[0], world=w, margin_m=MARGIN))
-            out[f"{name}_reload_s"] = time.perf_counter() - t
             pl.warm_up()
         rows = []
         for a, b in pairs:
@@ -167,7 +170,8 @@ def run(quick: bool = False) -> str:
         n_rrt = min(n, 3)  # a query takes minutes at 5 km
         rrt = _child(["queries", spec, cache, str(n_rrt), str(size), "rrtconnect", "jps"])
         lines.append(f"\n## rrtconnect, the first {n_rrt} pairs, time budget 120 s "
-                     f"(peak {rrt['peak_gb']:.2f} GB)")
+                     f"(preparation: lattice reload and components "
+                     f"{rrt['rrtconnect_reload_s']:.2f} s; peak {rrt['peak_gb']:.2f} GB)")
         lines += _rows("rrtconnect", rrt["rrtconnect"])
     for name in ("astar3d", "astar2d"):
         walls = [r["wall_s"] for r in q[name]]

@@ -18,7 +18,12 @@ How a query is posed
   flight level inside the band, else its minimum), and the vertical take-off and landing
   columns are prepended/appended (and checked exactly). An airborne start or goal climbs
   or descends vertically to the level.
-* Validity: with per-building margins ``m_i`` (the problem's
+* Validity (option ``validity``): ``field`` (below) or ``lattice``; ``auto`` (default) picks
+  the lattice in the ``levels`` airspace when the field's vertex spacing for the world
+  exceeds both the smallest margin and :data:`AUTO_LATTICE_CELLS` lattice cells (a 5 km
+  city: 18 m, where most states would fall back to the exact distance), else the field;
+  a band always uses the field (``validity='lattice'`` there is refused).
+* Field validity: with per-building margins ``m_i`` (the problem's
   :class:`~utm_toolkit.geometry.clearance.ClearanceModel`; no-fly elements of a regulation
   are columns up to the ceiling) the *excess* ``e(p) = min_i d_i(p) - m_i`` is what
   matters. A state is valid when ``e(p) >= pad``, with ``pad = s / 2`` and ``s`` the
@@ -29,6 +34,25 @@ How a query is posed
   query uses the nearest vertex ``v``: ``e(v) - |p - v| <= e(p) <= e(v) + |p - v|`` decides
   most states in a few Python operations; only states in the uncertain band call the exact
   ``world.distance``.
+* Lattice validity (``levels`` only): the grid planners' 2D lattice of the flight levels
+  (``blocked[L, iy, ix]`` at ``lattice_resolution_m``, default 1 m; astar2d's preparation,
+  reused from memory or from its disk cache, ``cache_dir``), where a free cell's closed
+  square keeps every margin at the level's altitude. A state is valid iff its cell is free
+  (points outside the grid are not); a custom ``MotionValidator`` accepts a motion iff every
+  cell the segment passes through is free (a compiled cell traversal, one call per motion,
+  :mod:`._lattice_motion`), so an accepted motion keeps the margin at every point. OMPL's
+  3-argument ``checkMotion`` (with ``lastValid``) is forwarded by the bindings to the
+  2-argument one and leaves ``lastValid`` untouched, so planners that keep partial motions
+  (the KPIECE family) discard them instead. The work budget counts motion checks as
+  checks. Hover points in a blocked cell (the lattice is conservative) are attached to the
+  nearest free cell centre whose straight leg from them keeps the margins exactly (within a
+  few margins; none: that level is unreachable, and a PlanningError names the point when no
+  level is), OMPL plans between the attached points, and the legs are spliced in. Start and
+  goal in different 8-connected components of the level's free cells give ``failed`` (not
+  ``no_path``: the lattice is conservative; ``validity='field'`` or a finer lattice may
+  connect them). With ``simplify`` the route is then string-pulled and its corners relaxed
+  on the lattice too. No field is built; ``prepare`` is the lattice and the components of
+  each level (``info['lattice_ms']``).
 * Final route: every segment is checked exactly (``segments_clearance``); a segment below
   its margin (a planner that skipped a motion check) is replanned locally with RRTConnect and
   spliced in, or the run is reported ``failed``. A route below its margin is never solved.
@@ -43,8 +67,12 @@ How a query is posed
   (``max_checks`` validity checks) by default, so a run that ends on it is reproducible;
   PRM and PRMstar grow their roadmap in a thread and are not reproducible
   (``specs.deterministic`` is False).
-* ``no_path`` is reported when it is proven: the start and goal cells of the distance field
-  are not 26-connected through cells that could contain a point with ``e >= 0``.
+* ``no_path`` is reported when it is proven (field validity): the start and goal cells of
+  the distance field are not 26-connected through cells that could contain a point with
+  ``e >= 0``.
+* ``info['validity']`` is ``"field"`` or ``"lattice"`` (with ``lattice_resolution_m``);
+  ``info['levels']`` has each level's checks and solve, simplification and certification
+  times.
 """
 
 from __future__ import annotations
