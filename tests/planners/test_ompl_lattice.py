@@ -198,3 +198,21 @@ def test_hover_point_in_a_blocked_cell_is_attached_exactly() -> None:
     far = Problem((37.0, 20.2, 0), (10, 90, 0), world=w, margin_m=3.0, seed=0)
     with pytest.raises(PlanningError, match=r"start \(37, 20.2, 0\): no free cell"):
         plan(far, "rrtconnect", validity="lattice", lattice_resolution_m=20.0, cache_dir="off")
+
+
+def test_lattice_keeps_per_building_margins_and_no_fly(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tests.planners.test_regulation_margins import PROFILE
+    from tests.planners.test_regulation_margins import world as regulation_world
+
+    prof = tmp_path / "regs.yaml"
+    prof.write_text(PROFILE)
+    w = regulation_world()
+    for start, goal in (((-15, 0, 0), (15, 0, 0)), ((-40, -30, 0), (-40, 30, 0))):
+        p = Problem(start, goal, world=w, regulation=str(prof), seed=2)
+        r = plan(p, "rrtconnect", validity="lattice", cache_dir="off")
+        assert r.status is SOLVED and r.info["validity"] == "lattice", r.message
+        d = np.array([w.subset([i]).route_clearance(r.path) for i in range(3)])
+        assert d[0] >= 4.0 - 1e-9 and d[1] >= 25.0 - 1e-9
+        assert r.certification is not None and r.certification.passed
+        xs, ys = r.path[:, 0], r.path[:, 1]
+        assert not ((np.abs(xs + 40) < 15) & (np.abs(ys) < 15)).any()  # the crowd: no-fly
