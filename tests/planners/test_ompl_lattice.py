@@ -216,3 +216,21 @@ def test_lattice_keeps_per_building_margins_and_no_fly(tmp_path) -> None:  # typ
         assert r.certification is not None and r.certification.passed
         xs, ys = r.path[:, 0], r.path[:, 1]
         assert not ((np.abs(xs + 40) < 15) & (np.abs(ys) < 15)).any()  # the crowd: no-fly
+
+
+def test_cells_touching_at_a_corner_only_are_not_connected() -> None:
+    """No motion crosses between free cells that share only a corner, and the components
+    the connectivity test uses (4-connectivity) agree."""
+    from utm_toolkit.planners.ompl_rrt import _lattice_component
+
+    class FakeLattice:  # what the components read: ``blocked`` (weak-referenceable)
+        blocked = np.array([[[0, 1], [1, 0]]], np.uint8)
+
+    mask = np.array([[0, 1], [1, 0]], np.uint8)  # free (0, 0) and (1, 1), diagonal
+    rng = np.random.default_rng(5)
+    for _ in range(500):
+        a, b = rng.uniform(0, 1, 2), rng.uniform(1, 2, 2)
+        assert not segment_free(mask, 0.0, 0.0, 1.0, a[0], a[1], b[0], b[1])
+    assert not segment_free(mask, 0.0, 0.0, 1.0, 0.5, 0.5, 1.5, 1.5)  # through the corner
+    lat = FakeLattice()
+    assert _lattice_component(lat, 0, 0, 0) != _lattice_component(lat, 0, 1, 1)  # type: ignore[arg-type]

@@ -48,7 +48,7 @@ How a query is posed
   nearest free cell centre whose straight leg from them keeps the margins exactly (within a
   few margins; none: that level is unreachable, and a PlanningError names the point when no
   level is), OMPL plans between the attached points, and the legs are spliced in. Start and
-  goal in different 8-connected components of the level's free cells give ``failed`` (not
+  goal in different 4-connected components of the level's free cells give ``failed`` (not
   ``no_path``: the lattice is conservative; ``validity='field'`` or a finer lattice may
   connect them). With ``simplify`` the route is then string-pulled and its corners relaxed
   on the lattice too. No field is built; ``prepare`` is the lattice and the components of
@@ -280,14 +280,19 @@ _LABELS_NS = "planner:ompl-lattice-labels"
 
 
 def _lattice_labels(lat: Lattice, L: int) -> tuple[int, np.ndarray | None]:
-    """Connected components (8-connectivity) of the free cells of level ``L`` of ``lat``:
-    their number and the label array (0 = blocked), or None for the array when the level
-    has one component (every free cell is connected to every other). Cached on ``lat``."""
+    """Connected components of the free cells of level ``L`` of ``lat``: their number and
+    the label array (0 = blocked), or None for the array when the level has one component.
+    Cached on ``lat``.
+
+    4-connectivity, which is what the motion validator can cross: consecutive cells of a
+    traversal share a side, and where a segment passes (near) a corner both cells beside it
+    must be free too, so every accepted motion stays in one 4-connected component (two free
+    cells touching at a corner only are not joined by any motion)."""
 
     def build() -> tuple[int, np.ndarray | None]:
         from scipy import ndimage
 
-        labels, n = ndimage.label(lat.blocked[L] == 0, structure=np.ones((3, 3), bool))
+        labels, n = ndimage.label(lat.blocked[L] == 0)  # 4-connectivity
         if n <= 1:
             return int(n), None
         dtype = np.uint8 if n < 2**8 else np.uint16 if n < 2**16 else np.int32
@@ -585,6 +590,9 @@ class OMPLPlanner(BasePlanner):
         self.last_prepare_reused = all(peek(lat, _LABELS_NS, L) is not None for L in levels)
         for L in levels:
             _lattice_labels(lat, L)
+        from ._lattice_motion import warm_up
+
+        warm_up()  # load the compiled kernels now, not in the first query
         ms = (time.perf_counter() - t) * 1e3
         return _Prepared(lo, hi, float(lat.grid.resolution), None, ms, "lattice", lat)
 
