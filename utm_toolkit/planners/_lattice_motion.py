@@ -1,0 +1,174 @@
+"""Segment traversal of a 2D blocked mask (numba): the OMPL planners' lattice motion check.
+
+:func:`segment_free` walks every cell a straight segment passes through (Amanatides & Woo,
+"A fast voxel traversal algorithm", 1987) over one level of a grid planner's lattice
+(``blocked[iy, ix]``, origin the world x, y of the lower-left corner of cell (0, 0), square
+cells of ``res`` m) and says whether all of them are free. A free cell's closed square keeps
+the margin at the level's altitude (:meth:`OccupancyGrid.clearance_mask` with its segment
+slack), so a segment whose cells are all free keeps the margin at every point.
+
+Conservative where rounding could matter: where the segment leaves a cell within
+:data:`CORNER_EPS` (in the segment parameter) of one of its corners, both cells beside the
+corner are checked as well as the diagonal one. A segment with an endpoint outside the grid
+is not free.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Exits through x and y closer than this (segment parameter t in [0, 1]) count as a corner.
+CORNER_EPS = 1e-9
+
+
+@njit(cache=True, nogil=True)
+def segment_free(blocked: np.ndarray, ox: float, oy: float, res: float, ax: float, ay: float,
+                 bx: float, by: float) -> bool:  # pragma: no cover - compiled
+    """Whether every cell of ``blocked`` ([iy, ix], nonzero = blocked) that the segment
+    (ax, ay)-(bx, by) (world m) passes through is free; False when an endpoint lies outside
+    the grid."""
+    ny, nx = blocked.shape
+    inv = 1.0 / res
+    u0 = (ax - ox) * inv
+    v0 = (ay - oy) * inv
+    u1 = (bx - ox) * inv
+    v1 = (by - oy) * inv
+    if not (u0 >= 0.0 and v0 >= 0.0 and u1 >= 0.0 and v1 >= 0.0):  # also rejects NaN
+        return False
+    if not (u0 < nx and v0 < ny and u1 < nx and v1 < ny):
+        return False
+    ix = int(math.floor(u0))
+    iy = int(math.floor(v0))
+    jx = int(math.floor(u1))
+    jy = int(math.floor(v1))
+    if blocked[iy, ix] != 0 or blocked[jy, jx] != 0:
+        return False
+    du = u1 - u0
+    dv = v1 - v0
+    sx = 0
+    sy = 0
+    tdx = math.inf
+    tdy = math.inf
+    tmx = math.inf
+    tmy = math.inf
+    if du > 0.0:
+        sx = 1
+        tdx = 1.0 / du
+        tmx = (ix + 1.0 - u0) * tdx
+    elif du < 0.0:
+        sx = -1
+        tdx = -1.0 / du
+        tmx = (u0 - ix) * tdx
+    if dv > 0.0:
+        sy = 1
+        tdy = 1.0 / dv
+        tmy = (iy + 1.0 - v0) * tdy
+    elif dv < 0.0:
+        sy = -1
+        tdy = -1.0 / dv
+        tmy = (v0 - iy) * tdy
+    # Each step moves towards the end cell on one axis (or both at a corner), so the loop
+    # ends after at most |jx - ix| + |jy - iy| steps whatever the rounding of tmx, tmy.
+    while ix != jx or iy != jy:
+        if ix == jx:
+            iy += sy
+            tmy += tdy
+        elif iy == jy:
+            ix += sx
+            tmx += tdx
+        elif abs(tmx - tmy) <= CORNER_EPS:
+            if blocked[iy, ix + sx] != 0 or blocked[iy + sy, ix] != 0:
+                return False
+            ix += sx
+            iy += sy
+            tmx += tdx
+            tmy += tdy
+        elif tmx < tmy:
+            ix += sx
+            tmx += tdx
+        else:
+            iy += sy
+            tmy += tdy
+        if blocked[iy, ix] != 0:
+            return False
+    return True
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernel before any clock starts."""
+    m = np.zeros((2, 2), np.uint8)
+    segment_free(m, 0.0, 0.0, 1.0, 0.5, 0.5, 1.5, 1.5)
+    shorten_on_lattice(np.array([[0.5, 0.5], [1.5, 0.5], [1.5, 1.5]]), m, 0.0, 0.0, 1.0)
+
+
+#: Later vertices string pulling tries from each vertex (as :mod:`..smooth` does).
+SHORTEN_WINDOW = 64
+#: Relaxation rounds, at most, and the fractions of the way to the chord tried per vertex.
+SHORTEN_ROUNDS = 12
+SHORTEN_STEPS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125)
+
+
+@njit(cache=True, nogil=True)
+def _length(P: np.ndarray) -> float:  # pragma: no cover - compiled
+    s = 0.0
+    for k in range(len(P) - 1):
+        s += math.hypot(P[k + 1, 0] - P[k, 0], P[k + 1, 1] - P[k, 1])
+    return s
+
+
+@njit(cache=True, nogil=True)
+def _pull(P: np.ndarray, blocked: np.ndarray, ox: float, oy: float, res: float
+          ) -> np.ndarray:  # pragma: no cover - compiled
+    n = len(P)
+    keep = np.empty(n, np.int64)
+    m = 0
+    keep[m] = 0
+    m += 1
+    i = 0
+    while i < n - 1:
+        j = i + 1  # the path's own segment is free already
+        for c in range(min(n - 1, i + SHORTEN_WINDOW), i + 1, -1):
+            if segment_free(blocked, ox, oy, res, P[i, 0], P[i, 1], P[c, 0], P[c, 1]):
+                j = c
+                break
+        keep[m] = j
+        m += 1
+        i = j
+    return P[keep[:m]].copy()
+
+
+@njit(cache=True, nogil=True)
+def shorten_on_lattice(P: np.ndarray, blocked: np.ndarray, ox: float, oy: float,
+                       res: float) -> np.ndarray:  # pragma: no cover - compiled
+    """A 2D polyline (N, 2) whose segments are all free on ``blocked``, shortened the way
+    :mod:`utm_toolkit.planners.smooth` shortens against exact distances, with
+    :func:`segment_free` as the test: string pulling, then rounds of moving each interior
+    vertex towards its neighbours' chord as far as both of its segments stay free, each
+    followed by string pulling; ends kept. Every segment of the result is free."""
+    P = _pull(P.copy(), blocked, ox, oy, res)
+    for _ in range(SHORTEN_ROUNDS):
+        before = _length(P)
+        for parity in (1, 2):
+            for v in range(parity, len(P) - 1, 2):
+                ax, ay = P[v - 1, 0], P[v - 1, 1]
+                bx, by = P[v, 0], P[v, 1]
+                cx, cy = P[v + 1, 0], P[v + 1, 1]
+                acx, acy = cx - ax, cy - ay
+                den = max(acx * acx + acy * acy, 1e-18)
+                t = min(max(((bx - ax) * acx + (by - ay) * acy) / den, 0.0), 1.0)
+                qx, qy = ax + t * acx, ay + t * acy
+                for f in SHORTEN_STEPS:
+                    x = bx + f * (qx - bx)
+                    y = by + f * (qy - by)
+                    if segment_free(blocked, ox, oy, res, ax, ay, x, y) and \
+                            segment_free(blocked, ox, oy, res, x, y, cx, cy):
+                        P[v, 0] = x
+                        P[v, 1] = y
+                        break
+        P = _pull(P, blocked, ox, oy, res)
+        if before - _length(P) < 1e-4 * max(before, 1.0):
+            break
+    return P
