@@ -234,3 +234,42 @@ def test_cells_touching_at_a_corner_only_are_not_connected() -> None:
     assert not segment_free(mask, 0.0, 0.0, 1.0, 0.5, 0.5, 1.5, 1.5)  # through the corner
     lat = FakeLattice()
     assert _lattice_component(lat, 0, 0, 0) != _lattice_component(lat, 0, 1, 1)  # type: ignore[arg-type]
+
+
+def test_levels_solved_in_parallel_give_the_same_route() -> None:
+    """level_workers=2 forks two processes that take the flight levels in turn: the route,
+    its length and the per-level outcomes are those of the serial run."""
+    for p in _problems(2):
+        serial = plan(p, make_planner("rrtconnect", validity="lattice", cache_dir="off",
+                                      level_workers=1))
+        par = plan(p, make_planner("rrtconnect", validity="lattice", cache_dir="off",
+                                   level_workers=2))
+        assert par.status == serial.status
+        assert par.waypoints == serial.waypoints
+        assert [(e["altitude_m"], e["status"], e["length_m"]) for e in par.info["levels"]] == \
+            [(e["altitude_m"], e["status"], e["length_m"]) for e in serial.info["levels"]]
+
+
+def test_a_level_whose_process_dies_is_a_failed_level(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A crash inside OMPL kills only the process solving that level: the level is failed
+    with a message, the other levels still give the route."""
+    import os
+    import signal
+
+    from utm_toolkit.planners.ompl_rrt import OMPLPlanner
+
+    p = _problems(1)[0]
+    levels = p.world.levels  # type: ignore[union-attr]
+    real = OMPLPlanner._layer
+
+    def crashing(self, problem, prep, model, layer, flat, deadline, isolated=False):  # type: ignore[no-untyped-def]
+        if isolated and layer[0] == levels[0]:  # the first level: never skipped
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(self, problem, prep, model, layer, flat, deadline, isolated)
+
+    monkeypatch.setattr(OMPLPlanner, "_layer", crashing)
+    r = plan(p, make_planner("rrtconnect", validity="lattice", cache_dir="off",
+                             level_workers=2))
+    low = [e for e in r.info["levels"] if e["altitude_m"] == levels[0]]
+    assert low and low[0]["status"] == "failed"
+    assert r.solved and r.min_clearance_m >= p.margin_m - 1e-9  # type: ignore[operator]

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._fcl import _fcl_object, _fcl_segment
-from ._kernels import _BOX, _CYL, _MESH, _PRISM, _sd_points, _sd_segments_box
+from ._kernels import _BOX, _CYL, _MESH, _PRISM, _sd_points, sd_segments_box
 from ._prism import PrismArrays
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -120,7 +120,7 @@ class _Index:
             Jb = J[box]
             a = np.einsum("ki,kij->kj", A[box] - self.c[Jb], self.R[Jb])
             d = np.einsum("ki,kij->kj", B[box] - A[box], self.R[Jb])
-            out[box] = _sd_segments_box(a, d, self.e[Jb])
+            out[box] = sd_segments_box(a, d, self.e[Jb])
         pr = self.typ[J] == _PRISM
         if pr.any():
             out[pr] = self.prisms.segments(A[pr], B[pr], J[pr])
@@ -203,7 +203,10 @@ class _Index:
     def _split(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cut long segments into pieces (same union) so culling stays local."""
         L = np.linalg.norm(B - A, axis=1)
-        piece = max(20.0, 4.0 * float(np.median(self.sr))) if self.M else math.inf
+        piece = self.__dict__.get("_piece")
+        if piece is None:
+            piece = self.__dict__["_piece"] = \
+                max(20.0, 4.0 * float(np.median(self.sr))) if self.M else math.inf
         n = np.maximum(1, np.ceil(L / piece)).astype(np.int64)
         owner = np.repeat(np.arange(len(A)), n)
         k = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
@@ -271,6 +274,31 @@ class _Index:
         out[so[first]] = d[order][first]
         outi[so[first]] = bi[order][first]
         return out, outi
+
+    def segments_below(self, A: np.ndarray, B: np.ndarray, cutoff: float) -> np.ndarray:
+        """Whether each segment comes closer than ``cutoff`` (m, signed distance) to some
+        building: the exact kernels on the pairs the culling cannot rule out at that
+        distance only, so far fewer pairs than :meth:`segments` needs for the minimum."""
+        S0 = len(A)
+        out = np.zeros(S0, dtype=bool)
+        if self.M == 0 or S0 == 0:
+            return out
+        a, b, seg_owner = self._split(A, B)
+        owner, J = self._segment_pairs(a, b, np.full(len(a), float(cutoff)))
+        if len(J):
+            # tighter than the pieces' bounding spheres: the distance from the segment
+            # itself to the building's bounding sphere
+            pa, ab = a[owner], b[owner] - a[owner]
+            t = np.clip(((self.sc[J] - pa) * ab).sum(axis=1)
+                        / np.maximum((ab * ab).sum(axis=1), 1e-300), 0.0, 1.0)
+            near = np.linalg.norm(pa + t[:, None] * ab - self.sc[J], axis=1) - self.sr[J]
+            keep = near < cutoff
+            owner, J = owner[keep], J[keep]
+        for s in range(0, len(J), _CHUNK_PAIRS):
+            jj, oo = J[s:s + _CHUNK_PAIRS], owner[s:s + _CHUNK_PAIRS]
+            hit = self.pair_segments(a[oo], b[oo], jj) < cutoff
+            out[seg_owner[oo[hit]]] = True
+        return out
 
     def per_building(self, A: np.ndarray, B: np.ndarray, cutoff: float) -> np.ndarray:
         res = np.full(self.M, math.inf)

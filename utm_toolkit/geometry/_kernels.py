@@ -8,11 +8,18 @@ is a maximum of six affine functions of the segment parameter (minimised at an e
 pairwise crossing). Cylinder segments are not handled here: they go through FCL (see
 :mod:`._index`). Vertical prisms (polygon footprints) are in :mod:`._prism`; their walls use the
 box segment kernel with a zero thickness.
+
+:func:`sd_segments_box` is the segment kernel the index uses: the same candidates and
+formulas as the vectorised :func:`_sd_segments_box` (kept as its reference), one segment at
+a time in numba, without the (K, 15, 3) temporaries.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 #: Shape codes of the per-building arrays: box, cylinder, mesh, vertical prism.
 _BOX, _CYL, _MESH, _PRISM = 0, 1, 2, 3
@@ -74,3 +81,83 @@ def _sd_segments_box(a: np.ndarray, d: np.ndarray, e: np.ndarray) -> np.ndarray:
     tc = np.concatenate([np.zeros((K, 1)), np.ones((K, 1)), tc], axis=1)  # (K, 17)
     f = (A[:, None, :] + tc[..., None] * B[:, None, :]).max(-1).min(axis=1)
     return np.where(g > 0, np.sqrt(g), np.minimum(f, 0.0))
+
+
+@njit(cache=True, error_model="numpy")
+def sd_segments_box(a: np.ndarray, d: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """:func:`_sd_segments_box` (same candidates, same formulas), compiled."""
+    K = a.shape[0]
+    out = np.empty(K)
+    T = np.empty(8)
+    A = np.empty(6)
+    B = np.empty(6)
+    for k in range(K):
+        # the pieces: 0, the face-plane crossings inside (0, 1) (else 1), 1; sorted
+        T[0] = 0.0
+        for i in range(3):
+            for h in range(2):
+                v = ((e[k, i] if h == 0 else -e[k, i]) - a[k, i]) / d[k, i]
+                T[1 + 2 * i + h] = v if (math.isfinite(v) and 0.0 < v < 1.0) else 1.0
+        T[7] = 1.0
+        T.sort()
+        g = math.inf
+        for p in range(15):  # the 8 piece ends, then each piece's clamped minimiser
+            if p < 8:
+                t = T[p]
+            else:
+                lo = T[p - 8]
+                hi = T[p - 7]
+                mid = 0.5 * (lo + hi)
+                num = 0.0
+                den = 0.0
+                for i in range(3):
+                    q = a[k, i] + mid * d[k, i]
+                    if q > e[k, i]:
+                        num += d[k, i] * (e[k, i] - a[k, i])
+                        den += d[k, i] * d[k, i]
+                    elif q < -e[k, i]:
+                        num += d[k, i] * (-e[k, i] - a[k, i])
+                        den += d[k, i] * d[k, i]
+                t = num / den if den > 0 else mid
+                t = min(max(t, lo), hi)
+            s2 = 0.0
+            for i in range(3):
+                x = max(abs(a[k, i] + t * d[k, i]) - e[k, i], 0.0)
+                s2 += x * x
+            if s2 < g:
+                g = s2
+        if g > 0:
+            out[k] = math.sqrt(g)
+            continue
+        # inside: the max of six affine functions, least at an end or a pairwise crossing
+        for i in range(3):
+            A[i] = a[k, i] - e[k, i]
+            A[3 + i] = -a[k, i] - e[k, i]
+            B[i] = d[k, i]
+            B[3 + i] = -d[k, i]
+        f = math.inf
+        for c in range(17):
+            if c == 0:
+                t = 0.0
+            elif c == 1:
+                t = 1.0
+            else:
+                # the (c - 2)-th pair (i < j) in np.triu_indices(6, 1) order
+                m = c - 2
+                i = 0
+                while m >= 5 - i:
+                    m -= 5 - i
+                    i += 1
+                j = i + 1 + m
+                t = (A[j] - A[i]) / (B[i] - B[j])
+                if not (math.isfinite(t) and 0.0 < t < 1.0):
+                    t = 0.0
+            v = -math.inf
+            for r in range(6):
+                w = A[r] + t * B[r]
+                if w > v:
+                    v = w
+            if v < f:
+                f = v
+        out[k] = min(f, 0.0)
+    return out

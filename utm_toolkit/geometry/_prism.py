@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ._kernels import _sd_segments_box
+from ._kernels import sd_segments_box
 
 #: Subtracted from positive inside-interval gaps (m) so rounding never over-estimates.
 _GUARD_M = 1e-9
@@ -123,7 +123,7 @@ class PrismArrays:
         a_loc = np.column_stack([(rel[:, :2] * ux).sum(1), (rel[:, :2] * uy).sum(1), rel[:, 2]])
         d_loc = np.column_stack([(d[:, :2] * ux).sum(1), (d[:, :2] * uy).sum(1), d[:, 2]])
         e = np.column_stack([L / 2, np.zeros(len(L)), (z1 - z0) / 2])
-        wall = _sd_segments_box(a_loc, d_loc, e) if len(L) else np.zeros(0)
+        wall = sd_segments_box(a_loc, d_loc, e) if len(L) else np.zeros(0)
         out = np.full(K, np.inf)
         np.minimum.at(out, owner, wall)
         return out

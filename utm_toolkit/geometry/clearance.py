@@ -263,6 +263,18 @@ class ClearanceModel:
             out = np.minimum(out, np.asarray(w.segments_clearance(A, B)) - m)
         return out
 
+    def segments_keep(self, a: np.ndarray, b: np.ndarray, tol_m: float = 0.0) -> np.ndarray:
+        """Whether each segment keeps every margin: ``excess_segments(a, b) >= -tol_m``,
+        decided without the minimum (only the buildings within their margin are examined)."""
+        A = np.asarray(a, dtype=float).reshape(-1, 3)
+        B = np.asarray(b, dtype=float).reshape(-1, 3)
+        bad = np.zeros(len(A), dtype=bool)
+        for w, m, _ in self.groups:
+            todo = ~bad
+            if todo.any():
+                bad[todo] = w.segments_below(A[todo], B[todo], m - tol_m)
+        return ~bad
+
     def route_excess(self, waypoints: np.ndarray | Sequence[Sequence[float]]) -> float:
         """Minimum excess (m) over a polyline (a single point: its point excess)."""
         p = np.asarray(waypoints, dtype=float).reshape(-1, 3)

@@ -278,6 +278,15 @@ class World:
         d, i = self._index().segments(A, B)
         return (d, i) if return_index else d
 
+    def segments_below(self, a: np.ndarray, b: np.ndarray, distance_m: float) -> np.ndarray:
+        """Whether each segment ``a[k]-b[k]`` comes closer than ``distance_m`` (exact signed
+        distance) to some building: ``segments_clearance(a, b) < distance_m``, decided on the
+        buildings within that distance only."""
+        A, B = _as_points(a), _as_points(b)
+        if A.shape != B.shape:
+            raise InputError(f"segment endpoints have shapes {A.shape} and {B.shape}")
+        return self._index().segments_below(A, B, float(distance_m))
+
     def segment_clearance(self, a: Sequence[float], b: Sequence[float]) -> float:
         """Exact minimum distance (m) of the straight segment a-b to every building (not
         sampled); <= 0 when it touches or enters one."""

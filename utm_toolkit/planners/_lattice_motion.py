@@ -16,6 +16,7 @@ is not free.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -95,6 +96,20 @@ def segment_free(blocked: np.ndarray, ox: float, oy: float, res: float, ax: floa
         if blocked[iy, ix] != 0:
             return False
     return True
+
+
+def compiled_segment_free(mask: np.ndarray) -> Any:
+    """:func:`segment_free`'s compiled entry point for masks like ``mask`` (its numba type:
+    dtype, layout, read-only or not), called without numba's per-call type dispatch (a third
+    of a motion check's cost from Python); the dispatcher itself if none is found."""
+    from numba import typeof
+
+    segment_free(mask, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)  # compiled for this type
+    ty = typeof(mask)
+    for sig, cres in segment_free.overloads.items():
+        if sig[0] == ty:
+            return getattr(cres, "entry_point", segment_free)
+    return segment_free  # pragma: no cover - numba keeps every compiled signature
 
 
 def warm_up() -> None:

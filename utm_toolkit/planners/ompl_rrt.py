@@ -70,6 +70,11 @@ How a query is posed
 * ``no_path`` is reported when it is proven (field validity): the start and goal cells of
   the distance field are not 26-connected through cells that could contain a point with
   ``e >= 0``.
+* Levels in parallel (``level_workers``; auto under lattice validity: one process per core
+  in a single-threaded, non-daemonic process): forked processes take the flight levels in
+  turn, each solve seeded on its own, and the results are taken in level order with the
+  same skipping rule, so the route is the serial run's; a process that dies (a crash inside
+  OMPL) fails its level only.
 * ``info['validity']`` is ``"field"`` or ``"lattice"`` (with ``lattice_resolution_m``);
   ``info['levels']`` has each level's checks and solve, simplification and certification
   times.
@@ -379,23 +384,28 @@ def _lattice_motion_validator(ob: Any, si: Any, mask: np.ndarray, ox: float, oy:
     one compiled call per motion. OMPL's 3-argument overload (with ``lastValid``) is
     forwarded by the bindings to this one and leaves ``lastValid`` untouched, so planners
     that keep partial motions (the KPIECE family) discard them instead."""
-    from ._lattice_motion import segment_free
+    from ._lattice_motion import compiled_segment_free
 
     if not _MOTION_VALIDATOR:
         class LatticeMotionValidator(ob.MotionValidator):  # type: ignore[misc, name-defined]
             def __init__(self, si: Any, mask: np.ndarray, ox: float, oy: float, res: float,
                          counts: list[int]) -> None:
                 super().__init__(si)
-                self._args = (np.ascontiguousarray(mask, dtype=np.uint8), float(ox),
-                              float(oy), float(res))
-                self._counts = counts
+                m = np.ascontiguousarray(mask, dtype=np.uint8)
+                free = compiled_segment_free(m)  # compiled entry: no type dispatch per call
+                x0, y0, h = float(ox), float(oy), float(res)
+                c = counts
+
+                # the hot path: a closure (no attribute lookups), one compiled call
+                def check(s1: Any, s2: Any) -> bool:
+                    c[0] += 1
+                    c[2] += 1
+                    return free(m, x0, y0, h, s1[0], s1[1], s2[0], s2[1])  # type: ignore[no-any-return]
+
+                self._check = check
 
             def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 - OMPL's name
-                c = self._counts
-                c[0] += 1
-                c[2] += 1
-                m, x0, y0, h = self._args
-                return bool(segment_free(m, x0, y0, h, s1[0], s1[1], s2[0], s2[1]))
+                return self._check(s1, s2)  # type: ignore[no-any-return]
 
         _MOTION_VALIDATOR.append(LatticeMotionValidator)
     return _MOTION_VALIDATOR[0](si, mask, ox, oy, res, counts)
@@ -424,6 +434,10 @@ _COMMON_OPTIONS: tuple[Option, ...] = (
     Option("lattice_resolution_m", float, 0.0,
            "lattice validity: cell size (m) of the lattice (0 = the grid planners' default, "
            "1 m)", min=0.0, max=1000.0),
+    Option("level_workers", int, 0,
+           "processes solving the flight levels at once (levels airspace): 0 = auto (one "
+           "per core under lattice validity, in a single-threaded process; else 1); the "
+           "route is the same whatever the number", min=0, max=64),
     Option("cache_dir", str, "",
            "lattice validity: directory of the disk cache of large prepared lattices, shared "
            "with the grid planners ('' = $UTM_CACHE_DIR or ~/.cache/utm-toolkit; 'off' = no "
@@ -705,33 +719,26 @@ class OMPLPlanner(BasePlanner):
         column_errors: list[str] = []
         outcomes: list[PlanResult] = []
         straight = math.dist(problem.start[:2], problem.goal[:2])
-        for cruise, zlo, zhi in layers:
+        workers = self._level_workers(prep, layers)
+        done = self._layers_parallel(problem, prep, model, layers, flat, deadline, workers) \
+            if workers > 1 else None
+        for i, (cruise, zlo, zhi) in enumerate(layers):
             if flat and best is not None:
                 bound = straight + abs(problem.start[2] - cruise) + abs(problem.goal[2] - cruise)
                 if bound >= best.length_m - 1e-9:
                     continue  # no route at this level can be shorter than the one found
-            if time.perf_counter() >= deadline:
-                break
-            q, why = self._pose(problem, prep, model, cruise, zlo, zhi, flat, deadline)
-            if q is None:
+            if done is None:
+                if time.perf_counter() >= deadline:
+                    break
+                res, why = self._layer(problem, prep, model, (cruise, zlo, zhi), flat, deadline)
+            else:  # solved in parallel: taken in the same order, with the same rule
+                item = done[i]
+                if isinstance(item, BaseException):
+                    raise item
+                res, why = item
+            if res is None:
                 column_errors.append(why)
                 continue
-            if q.lat is not None:
-                res = self._lattice_disconnected(q)
-                if res is None:
-                    res = self._solve_isolated(q) if self.ompl_class in _CRASH_PRONE else \
-                        self._solve(q)
-            elif q.fld is not None and not _connected(q.fld, q.s0, q.g0, flat):
-                q.info["proof"] = ("distance-field connectivity: start and goal regions are "
-                                   "disjoint")
-                res = self.result(problem, NO_PATH, time_ms=(time.perf_counter() - q.t0) * 1e3,
-                                  info=q.info, message="no route keeps the margin: the goal is "
-                                  "not reachable from the start" + (f" at {cruise:g} m" if flat
-                                                                    else " in the band"))
-            elif self.ompl_class in _CRASH_PRONE:
-                res = self._solve_isolated(q)
-            else:
-                res = self._solve(q)
             outcomes.append(res)
             tried.append({"altitude_m": cruise if flat else None, "status": res.status.value,
                           "length_m": res.length_m if res.solved else None,
@@ -760,6 +767,112 @@ class OMPLPlanner(BasePlanner):
             msg = f"no route on any of {len(outcomes)} flight levels: {msg}"
         return self.result(problem, status, time_ms=ms, expansions=expansions, info=info,
                            message=msg)
+
+    def _layer(self, problem: Problem, prep: _Prepared, model: ClearanceModel,
+               layer: tuple[float, float, float], flat: bool, deadline: float,
+               isolated: bool = False) -> tuple[PlanResult | None, str]:
+        """Pose and solve one layer (a flight level, or the band): its result, or None and
+        why the level cannot be entered (a column inside the margin). ``isolated``: already
+        in a child process (no second fork for crash-prone planners)."""
+        cruise, zlo, zhi = layer
+        q, why = self._pose(problem, prep, model, cruise, zlo, zhi, flat, deadline)
+        if q is None:
+            return None, why
+        crash_prone = self.ompl_class in _CRASH_PRONE and not isolated
+        if q.lat is not None:
+            res = self._lattice_disconnected(q)
+            if res is None:
+                res = self._solve_isolated(q) if crash_prone else self._solve(q)
+        elif q.fld is not None and not _connected(q.fld, q.s0, q.g0, flat):
+            q.info["proof"] = ("distance-field connectivity: start and goal regions are "
+                               "disjoint")
+            res = self.result(problem, NO_PATH, time_ms=(time.perf_counter() - q.t0) * 1e3,
+                              info=q.info, message="no route keeps the margin: the goal is "
+                              "not reachable from the start" + (f" at {cruise:g} m" if flat
+                                                                else " in the band"))
+        else:
+            res = self._solve_isolated(q) if crash_prone else self._solve(q)
+        return res, ""
+
+    def _level_workers(self, prep: _Prepared, layers: list[tuple[float, float, float]]) -> int:
+        """How many processes solve the flight levels: the ``level_workers`` option, or
+        (0, auto) one per core up to the levels' count under lattice validity (each level
+        a city-scale solve), in a process that may fork safely (one thread, not a daemon);
+        else 1 (in this process)."""
+        import multiprocessing as mp
+        import os
+        import threading
+
+        n = int(self.config["level_workers"])
+        if len(layers) < 2 or self.ompl_class in _THREADED:
+            return 1
+        if mp.current_process().daemon:
+            return 1  # a daemonic process may not have children
+        if n == 0:
+            if prep.lat is None or threading.active_count() > 1:
+                return 1
+            n = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+                (os.cpu_count() or 1)
+        return max(1, min(n, len(layers)))
+
+    def _layers_parallel(self, problem: Problem, prep: _Prepared, model: ClearanceModel,
+                         layers: list[tuple[float, float, float]], flat: bool, deadline: float,
+                         workers: int) -> dict[int, Any]:
+        """Every layer's :meth:`_layer` outcome, solved by ``workers`` forked processes that
+        take the next unsolved layer in turn (each solve is seeded on its own, so its result
+        is the one this process would get). A layer whose process died without an answer
+        (a crash inside OMPL) is a failed run; an exception is returned in its place."""
+        import multiprocessing as mp
+        from multiprocessing.connection import wait
+
+        ctx = mp.get_context("fork")
+        nxt = ctx.Value("i", 0)
+        conns, procs = [], []
+        for _ in range(workers):
+            recv, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_layers_child, daemon=True,
+                               args=(self, problem, prep, model, layers, flat, deadline, nxt,
+                                     send))
+            proc.start()
+            send.close()
+            conns.append(recv)
+            procs.append(proc)
+        out: dict[int, Any] = {}
+        t0 = time.perf_counter()
+        try:
+            live: list[Any] = list(conns)
+            while live and len(out) < len(layers):
+                ready: list[Any] = wait(live, timeout=max(deadline - time.perf_counter(), 0.0)
+                                        + 60.0)
+                if not ready:
+                    break
+                for c in ready:
+                    try:
+                        i, item = c.recv()
+                    except (EOFError, OSError):
+                        live.remove(c)  # its process ended
+                        continue
+                    out[i] = item
+        except BaseException:  # interrupted: end the children now
+            for proc in procs:
+                proc.kill()
+            raise
+        finally:
+            for c in conns:
+                c.close()
+            for proc in procs:
+                proc.join(5.0)
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join()
+        for i in range(len(layers)):
+            if i not in out:
+                out[i] = (self.result(
+                    problem, FAILED, time_ms=(time.perf_counter() - t0) * 1e3,
+                    info={"level_workers": workers},
+                    message=f"the process solving the level at {layers[i][0]:g} m ended "
+                    f"without a result (a crash inside OMPL's {self.ompl_class})"), "")
+        return out
 
     def _pose(self, problem: Problem, prep: _Prepared, model: ClearanceModel, cruise: float,
               zlo: float, zhi: float, flat: bool, deadline: float
@@ -1079,6 +1192,35 @@ def _local_plan(a: np.ndarray, b: np.ndarray, si: Any, state: Callable[[np.ndarr
     path = og.PathGeometric(pdef.getSolutionPath())
     og.PathSimplifier(si).reduceVertices(path)
     return np.array([to_point(path.getState(i)) for i in range(path.getStateCount())])
+
+
+def _layers_child(planner: OMPLPlanner, problem: Problem, prep: _Prepared,
+                  model: ClearanceModel, layers: list[tuple[float, float, float]], flat: bool,
+                  deadline: float, nxt: Any, conn: Any) -> None:
+    """Body of the forked children of OMPLPlanner._layers_parallel: solve the next layer
+    until none is left, sending ``(index, (result | None, why))`` or ``(index, exception)``."""
+    import faulthandler
+    import os
+
+    faulthandler.disable()  # a crash is reported by the parent, in one line
+    try:
+        while True:
+            with nxt.get_lock():
+                i = int(nxt.value)
+                nxt.value = i + 1
+            if i >= len(layers):
+                break
+            try:
+                item: Any = planner._layer(problem, prep, model, layers[i], flat, deadline,
+                                           isolated=True)
+            except Exception as exc:  # sent to the parent, raised there in level order
+                item = exc
+            conn.send((i, item))
+    except BaseException:  # pragma: no cover - interrupted: the parent reports it
+        pass
+    finally:
+        conn.close()
+        os._exit(0)  # no interpreter teardown in the child (nanobind leak report, atexit)
 
 
 def _child_solve(planner: OMPLPlanner, q: _Query, conn: Any) -> None:

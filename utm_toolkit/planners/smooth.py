@@ -86,7 +86,7 @@ def _shorten_piece(P: np.ndarray, model: ClearanceModel, deadline: float,
 
 def _ok(model: ClearanceModel, A: np.ndarray, B: np.ndarray, stats: dict[str, int]) -> np.ndarray:
     stats["segments"] += len(A)
-    return model.excess_segments(A, B) >= -TOL_M
+    return model.segments_keep(A, B, TOL_M)
 
 
 def _pull(P: np.ndarray, model: ClearanceModel, deadline: float,
