@@ -357,18 +357,16 @@ def _make_lattice_checker(mask: np.ndarray, ox: float, oy: float, res: float,
                           stats: dict[str, Any]) -> Callable[[Any], bool]:
     """The validity callback of lattice mode: state (x, y) is valid iff its cell of
     ``mask`` (one level's ``blocked``, origin ``ox, oy``, cells of ``res`` m) is free."""
-    ny, nx = mask.shape
-    flat = memoryview(np.ascontiguousarray(mask, dtype=np.uint8).reshape(-1))  # type: ignore[arg-type]
-    inv = 1.0 / res
+    from ._lattice_motion import compiled_cell_free
+
+    m = np.ascontiguousarray(mask, dtype=np.uint8)
+    free = compiled_cell_free(m)  # compiled entry: no type dispatch per call
+    x0, y0, inv = float(ox), float(oy), 1.0 / res
     counts = [0, 0, 0]  # [checks (states + motions), exact fallbacks (none), motions]
 
     def valid(s: Any) -> bool:
         counts[0] += 1
-        u = (s[0] - ox) * inv
-        v = (s[1] - oy) * inv
-        if not (0.0 <= u < nx and 0.0 <= v < ny):
-            return False
-        return not flat[int(v) * nx + int(u)]
+        return free(m, x0, y0, inv, s[0], s[1])  # type: ignore[no-any-return]
 
     stats["_counts"] = counts
     return valid
@@ -403,6 +401,9 @@ def _lattice_motion_validator(ob: Any, si: Any, mask: np.ndarray, ox: float, oy:
                     return free(m, x0, y0, h, s1[0], s1[1], s2[0], s2[1])  # type: ignore[no-any-return]
 
                 self._check = check
+                # the bindings look the override up on the instance: the closure is called
+                # directly, one Python frame per motion
+                setattr(self, "checkMotion", check)  # noqa: B010 - an instance override
 
             def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 - OMPL's name
                 return self._check(s1, s2)  # type: ignore[no-any-return]
