@@ -409,3 +409,28 @@ def test_crash_prone_planner_runs_isolated_and_a_crash_is_a_failed_run() -> None
     # the real planner, isolated the same way, still solves and certifies
     ok = plan(problem(), "aorrtc")
     assert ok.status == SOLVED and ok.min_clearance_m is not None
+
+
+def _plan_in_daemon(q) -> None:  # type: ignore[no-untyped-def]
+    try:
+        r = plan(problem(), "aorrtc")
+        q.put((r.status.value, r.min_clearance_m))
+    except BaseException as exc:  # reported to the test
+        q.put(("raised", repr(exc)))
+
+
+def test_crash_prone_planner_runs_in_a_daemonic_process() -> None:
+    """A study's Dask workers are daemonic processes, which multiprocessing refuses
+    children: the isolated solve forks by itself, so AORRTC still solves there."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_plan_in_daemon, args=(q,), daemon=True)
+    p.start()
+    try:
+        status, clearance = q.get(timeout=120)
+    finally:
+        p.join(10)
+    assert status == "solved", clearance
+    assert clearance is not None

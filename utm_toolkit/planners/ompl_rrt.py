@@ -83,6 +83,7 @@ How a query is posed
 from __future__ import annotations
 
 import array
+import contextlib
 import dataclasses
 import math
 import time
@@ -807,10 +808,9 @@ class OMPLPlanner(BasePlanner):
         n = int(self.config["level_workers"])
         if len(layers) < 2 or self.ompl_class in _THREADED:
             return 1
-        if mp.current_process().daemon:
-            return 1  # a daemonic process may not have children
         if n == 0:
-            if prep.lat is None or threading.active_count() > 1:
+            # a worker of a study (daemonic, threaded) already has its cores' work
+            if prep.lat is None or threading.active_count() > 1 or mp.current_process().daemon:
                 return 1
             n = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
                 (os.cpu_count() or 1)
@@ -826,22 +826,13 @@ class OMPLPlanner(BasePlanner):
         import multiprocessing as mp
         from multiprocessing.connection import wait
 
-        ctx = mp.get_context("fork")
-        nxt = ctx.Value("i", 0)
-        conns, procs = [], []
-        for _ in range(workers):
-            recv, send = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_layers_child, daemon=True,
-                               args=(self, problem, prep, model, layers, flat, deadline, nxt,
-                                     send))
-            proc.start()
-            send.close()
-            conns.append(recv)
-            procs.append(proc)
+        nxt = mp.get_context("fork").Value("i", 0)
+        kids = [_Forked(_layers_child, (self, problem, prep, model, layers, flat, deadline,
+                                        nxt)) for _ in range(workers)]
         out: dict[int, Any] = {}
         t0 = time.perf_counter()
         try:
-            live: list[Any] = list(conns)
+            live: list[Any] = [k.conn for k in kids]
             while live and len(out) < len(layers):
                 ready: list[Any] = wait(live, timeout=max(deadline - time.perf_counter(), 0.0)
                                         + 60.0)
@@ -855,17 +846,12 @@ class OMPLPlanner(BasePlanner):
                         continue
                     out[i] = item
         except BaseException:  # interrupted: end the children now
-            for proc in procs:
-                proc.kill()
+            for k in kids:
+                k.kill()
             raise
         finally:
-            for c in conns:
-                c.close()
-            for proc in procs:
-                proc.join(5.0)
-                if proc.is_alive():
-                    proc.kill()
-                    proc.join()
+            for k in kids:
+                k.close()
         for i in range(len(layers)):
             if i not in out:
                 out[i] = (self.result(
@@ -973,29 +959,19 @@ class OMPLPlanner(BasePlanner):
         AOXRRTConnect::findNeighbour when no tree node lies within its neighbourhood radius,
         an upstream bug). The child inherits the distance field; only the result comes back.
         """
-        import multiprocessing as mp
-
         problem, t0 = q.problem, q.t0
-        ctx = mp.get_context("fork")
-        recv, send = ctx.Pipe(duplex=False)
-        child = ctx.Process(target=_child_solve, args=(self, q, send), daemon=True)
-        child.start()
-        send.close()
+        child = _Forked(_child_solve, (self, q))
         result: PlanResult | None = None
         try:
-            if recv.poll(max(q.deadline - time.perf_counter(), 0.0) + 60.0):
-                result = recv.recv()
+            if child.conn.poll(max(q.deadline - time.perf_counter(), 0.0) + 60.0):
+                result = child.conn.recv()
         except (EOFError, OSError):
             result = None
         except BaseException:  # interrupted (SIGINT/SIGTERM): end the child now, not later
             child.kill()
             raise
         finally:
-            recv.close()
-            child.join(5.0)
-            if child.is_alive():
-                child.kill()
-                child.join()
+            child.close()
         if result is not None:
             return result
         code = child.exitcode
@@ -1193,6 +1169,80 @@ def _local_plan(a: np.ndarray, b: np.ndarray, si: Any, state: Callable[[np.ndarr
     path = og.PathGeometric(pdef.getSolutionPath())
     og.PathSimplifier(si).reduceVertices(path)
     return np.array([to_point(path.getState(i)) for i in range(path.getStateCount())])
+
+
+class _Forked:
+    """``target(*args, conn)`` run in a forked child process, ``conn`` the sending end of a
+    pipe whose receiving end is :attr:`conn` here. ``os.fork`` itself, not
+    ``multiprocessing.Process``: a daemonic process (a Dask worker of ``utm sweep`` or
+    ``utm compare --workers``) may fork, while multiprocessing refuses it children. The
+    child ends with the parent (``PR_SET_PDEATHSIG`` on Linux) and never returns from
+    ``target`` into the parent's code (``os._exit``)."""
+
+    def __init__(self, target: Callable[..., None], args: tuple[Any, ...]) -> None:
+        import multiprocessing as mp
+        import os
+
+        self.conn, send = mp.Pipe(duplex=False)
+        pid = os.fork()
+        if pid == 0:  # the child
+            try:
+                self.conn.close()
+                _die_with_parent()
+                target(*args, send)
+            finally:
+                os._exit(0)
+        send.close()
+        self.pid = pid
+        self.exitcode: int | None = None
+
+    def poll_exit(self) -> bool:
+        """Whether the child has ended (reaped; :attr:`exitcode` set, negative: a signal)."""
+        import os
+
+        if self.exitcode is not None:
+            return True
+        try:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+        except ChildProcessError:  # reaped elsewhere
+            self.exitcode = -1
+            return True
+        if pid == 0:
+            return False
+        self.exitcode = os.waitstatus_to_exitcode(status)
+        return True
+
+    def join(self, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while not self.poll_exit() and time.monotonic() < end:
+            time.sleep(0.005)
+
+    def kill(self) -> None:
+        import os
+        import signal
+
+        if not self.poll_exit():
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+
+    def close(self) -> None:
+        """Kill the child if it still runs, reap it, close the pipe."""
+        self.join(5.0)
+        if not self.poll_exit():
+            self.kill()
+            self.join(5.0)
+        self.conn.close()
+
+
+def _die_with_parent() -> None:
+    """In a forked child: be killed when the parent dies (Linux prctl; elsewhere nothing)."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):  # no prctl: nothing
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
 
 
 def _layers_child(planner: OMPLPlanner, problem: Problem, prep: _Prepared,
