@@ -98,25 +98,6 @@ def segment_free(blocked: np.ndarray, ox: float, oy: float, res: float, ax: floa
     return True
 
 
-@njit(cache=True, nogil=True)
-def cell_free(blocked: np.ndarray, ox: float, oy: float, inv: float, x: float,
-              y: float) -> bool:  # pragma: no cover - compiled
-    """Whether point (x, y) (world m) lies in a free cell of ``blocked`` (cells of ``1 /
-    inv`` m, origin ``ox, oy``); False outside the grid (and for NaN)."""
-    ny, nx = blocked.shape
-    u = (x - ox) * inv
-    v = (y - oy) * inv
-    if not (0.0 <= u < nx and 0.0 <= v < ny):
-        return False
-    return blocked[int(v), int(u)] == 0
-
-
-def compiled_cell_free(mask: np.ndarray) -> Any:
-    """:func:`cell_free`'s compiled entry point for masks like ``mask`` (see
-    :func:`compiled_segment_free`)."""
-    return _entry(cell_free, mask, (mask, 0.0, 0.0, 1.0, 0.0, 0.0))
-
-
 def _entry(fn: Any, mask: np.ndarray, args: tuple[Any, ...]) -> Any:
     from numba import typeof
 
@@ -139,7 +120,6 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernel before any clock starts."""
     m = np.zeros((2, 2), np.uint8)
     segment_free(m, 0.0, 0.0, 1.0, 0.5, 0.5, 1.5, 1.5)
-    cell_free(m, 0.0, 0.0, 1.0, 0.5, 0.5)
     shorten_on_lattice(np.array([[0.5, 0.5], [1.5, 0.5], [1.5, 1.5]]), m, 0.0, 0.0, 1.0)
 
 

@@ -37,14 +37,18 @@ How a query is posed
 * Lattice validity (``levels`` only): the grid planners' 2D lattice of the flight levels
   (``blocked[L, iy, ix]`` at ``lattice_resolution_m``, default 1 m; astar2d's preparation,
   reused from memory or from its disk cache, ``cache_dir``), where a free cell's closed
-  square keeps every margin at the level's altitude. A state is valid iff its cell is free
-  (points outside the grid are not); a custom ``MotionValidator`` accepts a motion iff every
-  cell the segment passes through is free (a compiled cell traversal, one call per motion,
-  :mod:`._lattice_motion`), so an accepted motion keeps the margin at every point. OMPL's
+  square keeps every margin at the level's altitude. A custom ``MotionValidator`` accepts a
+  motion iff every cell the segment passes through is free, both end cells included (a
+  compiled cell traversal, one call per motion, :mod:`._lattice_motion`; an end outside the
+  grid is refused), so an accepted motion keeps the margin at every point. A path a planner
+  returns is made of such motions (each state of it ends one, or is the attached start or
+  goal), so states need no check of their own: the state validity checker is OMPL's C++
+  all-valid one (no Python call per state, about 40 % of the calls), and the exact final
+  certification below stays. OMPL's
   3-argument ``checkMotion`` (with ``lastValid``) is forwarded by the bindings to the
   2-argument one and leaves ``lastValid`` untouched, so planners that keep partial motions
-  (the KPIECE family) discard them instead. The work budget counts motion checks as
-  checks. Hover points in a blocked cell (the lattice is conservative) are attached to the
+  (the KPIECE family) discard them instead. The work budget counts motion checks. Hover
+  points in a blocked cell (the lattice is conservative) are attached to the
   nearest free cell centre whose straight leg from them keeps the margins exactly (within a
   few margins; none: that level is unreachable, and a PlanningError names the point when no
   level is), OMPL plans between the attached points, and the legs are spliced in. Start and
@@ -352,25 +356,6 @@ def _lattice_attach(lat: Lattice, L: int, model: ClearanceModel, p: np.ndarray
             j = int(idx[hit[0]])
             return B[hit[0]].copy(), float(d[j]), int(fy[j]), int(fx[j])
     return None
-
-
-def _make_lattice_checker(mask: np.ndarray, ox: float, oy: float, res: float,
-                          stats: dict[str, Any]) -> Callable[[Any], bool]:
-    """The validity callback of lattice mode: state (x, y) is valid iff its cell of
-    ``mask`` (one level's ``blocked``, origin ``ox, oy``, cells of ``res`` m) is free."""
-    from ._lattice_motion import compiled_cell_free
-
-    m = np.ascontiguousarray(mask, dtype=np.uint8)
-    free = compiled_cell_free(m)  # compiled entry: no type dispatch per call
-    x0, y0, inv = float(ox), float(oy), 1.0 / res
-    counts = [0, 0, 0]  # [checks (states + motions), exact fallbacks (none), motions]
-
-    def valid(s: Any) -> bool:
-        counts[0] += 1
-        return free(m, x0, y0, inv, s[0], s[1])  # type: ignore[no-any-return]
-
-    stats["_counts"] = counts
-    return valid
 
 
 _MOTION_VALIDATOR: list[type] = []
@@ -997,7 +982,9 @@ class OMPLPlanner(BasePlanner):
             warm_up()  # compile or load the traversal kernel (cached by numba)
             mask = lat.blocked[q.level]
             ox, oy = lat.grid.origin
-            checker = _make_lattice_checker(mask, ox, oy, lat.grid.resolution, stats)
+            # [checks (motions), exact fallbacks (none), motions]; states are not checked
+            stats["_counts"] = [0, 0, 0]
+            checker = None
         else:
             assert q.fld is not None
             checker = _make_checker(q.fld, ex, q.pad, stats, q.z_fixed if dim == 2 else None)
@@ -1013,7 +1000,13 @@ class OMPLPlanner(BasePlanner):
         space.setBounds(bounds)
         space.setLongestValidSegmentFraction(q.s_res / space.getMaximumExtent())
         si = ob.SpaceInformation(space)
-        si.setStateValidityChecker(checker)
+        if lat is not None:
+            # a returned path is made of motions the lattice motion validator checked (both
+            # end cells included), so states need no check of their own: OMPL's C++
+            # all-valid checker spares a Python call per state (about 40 % of the calls)
+            si.setStateValidityChecker(ob.AllValidStateValidityChecker(si))
+        else:
+            si.setStateValidityChecker(checker)
         mv = None  # kept alive (a Python object OMPL calls) until the solve is over
         if lat is not None:
             mv = _lattice_motion_validator(ob, si, mask, ox, oy, lat.grid.resolution, counts)
