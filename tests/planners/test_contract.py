@@ -51,7 +51,9 @@ def problem(world: World, seed: int = 3, budget: float = 3.0) -> Problem:
 
 @cache
 def solved(name: str) -> PlanResult:
-    return plan(problem(solvable_world()), name)
+    # a generous cap: the optimising planners stop on their work budget well before it
+    # (AORRTC in about 0.7 s here), and a loaded CI machine must not turn that into a timeout
+    return plan(problem(solvable_world(), budget=60.0), name)
 
 
 def fcl_clearance(boxes: list[tuple[float, ...]], route: np.ndarray) -> float:
