@@ -25,6 +25,20 @@ from numba import njit
 CORNER_EPS = 1e-9
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _axis(u0: float, du: float, i: int) -> tuple[int, float, float]:  # pragma: no cover
+    """One axis of the traversal from cell coordinate ``u0`` (in cell ``i``) moving ``du``
+    cells: the step (-1, 0, 1), the parameter span of one cell and the parameter of the
+    first cell border crossed (inf when the segment does not move on this axis)."""
+    if du > 0.0:
+        td = 1.0 / du
+        return 1, td, (i + 1.0 - u0) * td
+    if du < 0.0:
+        td = -1.0 / du
+        return -1, td, (u0 - i) * td
+    return 0, math.inf, math.inf
+
+
 @njit(cache=True, nogil=True)
 def segment_free(blocked: np.ndarray, ox: float, oy: float, res: float, ax: float, ay: float,
                  bx: float, by: float) -> bool:  # pragma: no cover - compiled
@@ -47,30 +61,8 @@ def segment_free(blocked: np.ndarray, ox: float, oy: float, res: float, ax: floa
     jy = int(math.floor(v1))
     if blocked[iy, ix] != 0 or blocked[jy, jx] != 0:
         return False
-    du = u1 - u0
-    dv = v1 - v0
-    sx = 0
-    sy = 0
-    tdx = math.inf
-    tdy = math.inf
-    tmx = math.inf
-    tmy = math.inf
-    if du > 0.0:
-        sx = 1
-        tdx = 1.0 / du
-        tmx = (ix + 1.0 - u0) * tdx
-    elif du < 0.0:
-        sx = -1
-        tdx = -1.0 / du
-        tmx = (u0 - ix) * tdx
-    if dv > 0.0:
-        sy = 1
-        tdy = 1.0 / dv
-        tmy = (iy + 1.0 - v0) * tdy
-    elif dv < 0.0:
-        sy = -1
-        tdy = -1.0 / dv
-        tmy = (v0 - iy) * tdy
+    sx, tdx, tmx = _axis(u0, u1 - u0, ix)
+    sy, tdy, tmy = _axis(v0, v1 - v0, iy)
     # Each step moves towards the end cell on one axis (or both at a corner), so the loop
     # ends after at most |jx - ix| + |jy - iy| steps whatever the rounding of tmx, tmy.
     while ix != jx or iy != jy:

@@ -192,21 +192,25 @@ class AStar3D(_GridAStar):
             eps = NESTED_AUTO_GAP if nl * ny * nx >= NESTED_AUTO_NODES else 0.0
         return eps
 
-    def _nested(self, lat: Lattice) -> bool:
+    @staticmethod
+    def _levels_nested(lat: Lattice) -> bool:
+        """Whether ``lat`` (margin protocol, several levels) has nested levels (see
+        :mod:`._nested`), computed once per lattice (or restored from the disk cache)."""
         from ..geometry.derived import derived
         from ._nested import nested
 
-        if not lat.certified or lat.shape[0] < 2 or float(self.config["weight"]) != 1.0:
+        if not lat.certified or lat.shape[0] < 2:
             return False
         return bool(derived(lat, "nested-levels", None,
                             lambda: nested(lat.blocked, lat.between)))
 
+    def _nested(self, lat: Lattice) -> bool:
+        return float(self.config["weight"]) == 1.0 and self._levels_nested(lat)
+
     def cache_arrays(self, lat: Lattice) -> dict[str, np.ndarray]:
         out = super().cache_arrays(lat)
         if out and lat.certified and lat.shape[0] > 1:
-            from ._nested import nested
-
-            out["nested_levels"] = np.array([nested(lat.blocked, lat.between)], np.uint8)
+            out["nested_levels"] = np.array([self._levels_nested(lat)], np.uint8)
         return out
 
     def restore_arrays(self, lat: Lattice, arrays: dict[str, np.ndarray]) -> None:

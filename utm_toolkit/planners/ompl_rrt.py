@@ -383,7 +383,6 @@ def _lattice_motion_validator(ob: Any, si: Any, mask: np.ndarray, ox: float, oy:
                 # the hot path: a closure (no attribute lookups), one compiled call
                 def check(s1: Any, s2: Any) -> bool:
                     c[0] += 1
-                    c[2] += 1
                     return free(m, x0, y0, h, s1[0], s1[1], s2[0], s2[1])  # type: ignore[no-any-return]
 
                 self._check = check
@@ -500,8 +499,7 @@ class _Prepared:
     s_res: float
     fld: _Field | None
     field_ms: float  # build time of the field, or of the lattice and its components
-    validity: str = "field"
-    lat: Lattice | None = None
+    lat: Lattice | None = None  # lattice validity (else the field's)
 
 
 class OMPLPlanner(BasePlanner):
@@ -595,7 +593,7 @@ class OMPLPlanner(BasePlanner):
 
         warm_up()  # load the compiled kernels now, not in the first query
         ms = (time.perf_counter() - t) * 1e3
-        return _Prepared(lo, hi, float(lat.grid.resolution), None, ms, "lattice", lat)
+        return _Prepared(lo, hi, float(lat.grid.resolution), None, ms, lat)
 
     def prepare(self, problem: Problem) -> _Prepared:
         """Field validity: the excess field over the world's box (ground to ceiling), built
@@ -976,14 +974,11 @@ class OMPLPlanner(BasePlanner):
         dim = q.dim
         stats: dict[str, Any] = {}
         lat = q.lat
-        if lat is not None:
-            from ._lattice_motion import warm_up
-
-            warm_up()  # compile or load the traversal kernel (cached by numba)
+        if lat is not None:  # its kernels were loaded by prepare()
             mask = lat.blocked[q.level]
             ox, oy = lat.grid.origin
-            # [checks (motions), exact fallbacks (none), motions]; states are not checked
-            stats["_counts"] = [0, 0, 0]
+            # [checks (motions only: states are not checked), exact fallbacks (none)]
+            stats["_counts"] = [0, 0]
             checker = None
         else:
             assert q.fld is not None
@@ -1052,7 +1047,7 @@ class OMPLPlanner(BasePlanner):
         info["validity_checks"] = int(counts[0])
         info["exact_fallbacks"] = int(counts[1])
         if lat is not None:
-            info["motion_checks"] = int(counts[2])
+            info["motion_checks"] = int(counts[0])
         info["checks_per_s"] = counts[0] / solve_s if solve_s > 0 else None
         info["solve_ms"] = solve_s * 1e3
         # What ended the solve: only "work budget" and "planner" runs are reproducible.
