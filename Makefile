@@ -7,13 +7,15 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PLUGINS := $(wildcard plugins/*/pyproject.toml)
 
-.PHONY: install demo test test-fast corpus bench lint system-deps clean
+.PHONY: install demo test test-fast corpus bench lint lock system-deps clean
 
-$(STAMP): pyproject.toml $(PLUGINS) scripts/install-system-deps.sh
+# Every version comes from constraints.txt (`make lock` regenerates it), so a fresh clone
+# installs what was tested.
+$(STAMP): pyproject.toml constraints.txt $(PLUGINS) scripts/install-system-deps.sh
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip setuptools wheel
-	$(BIN)/python -m pip install -q -e '.[dev]'
-	@for p in $(dir $(PLUGINS)); do $(BIN)/python -m pip install -q -e $$p || exit 1; done
+	$(BIN)/python -m pip install -q -c constraints.txt --upgrade pip setuptools wheel
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'
+	@for p in $(dir $(PLUGINS)); do $(BIN)/python -m pip install -q -c constraints.txt -e $$p || exit 1; done
 	@touch $(STAMP)
 
 install: $(STAMP)
@@ -42,6 +44,10 @@ bench: install
 lint: install
 	$(BIN)/ruff check utm_toolkit tests benchmarks plugins
 	$(BIN)/mypy utm_toolkit
+
+# The newest releases the index serves today, written to constraints.txt (then make test lint).
+lock:
+	PY=$(PY) bash scripts/lock.sh
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache

@@ -109,7 +109,7 @@ def _planner_batch(study: PlannerStudy, plan: StudyPlan, t: Task) -> PlannerBatc
     cell = plan.cells[runs[0].cell]
     items = tuple(PlannerItem(r.i, r.scenario_name, cell.pairs[r.scenario][0],
                               cell.pairs[r.scenario][1], r.run, r.seed) for r in runs)
-    warm = (scenario_name(0), *cell.pairs[0], study.seed)
+    warm = (scenario_name(0), cell.pairs[0][0], cell.pairs[0][1], study.seed)
     return PlannerBatch(t.id, study.planners[runs[0].config], cell.margin_m, cell.regulation,
                         cell.airspace, study.time_budget_s, study.smooth, warm, items)
 

@@ -96,9 +96,10 @@ def run_planner(instance: Any, config: Any, scenario: Any, run: int, seed: int,
         msg = f"{type(exc).__name__}: {first}"
         row = RunRecord(scenario.name, config.name, config.label, opts_json, run, seed, FAILED,
                         math.nan, ms, None, None, msg, air)
-        line = dict(head, planner=config.name, status=FAILED.value, length_m=None,
-                    time_ms=ms, expansions=None, waypoints=[], margin_m=problem.max_margin_m,
-                    min_clearance_m=None, message=msg)
+        line: dict[str, Any] = dict(
+            head, planner=config.name, status=FAILED.value, length_m=None, time_ms=ms,
+            expansions=None, waypoints=[], margin_m=problem.max_margin_m,
+            min_clearance_m=None, message=msg)
         return row, line
     length = res.length_m if res.status == SOLVED else math.nan
     clearance = res.min_clearance_m
