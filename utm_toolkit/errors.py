@@ -32,6 +32,16 @@ class PlanningError(UTMError):
     """A planning problem is ill-posed (start/goal outside, in an obstacle, in the margin)."""
 
 
+class InvalidEndpointError(PlanningError):
+    """The start or the goal (``which``) cannot be planned from or to: outside the world or
+    its grid, in an obstacle, inside the margin, or with no certified way onto the free
+    space. A planner reports it as the status ``invalid_start`` / ``invalid_goal``."""
+
+    def __init__(self, which: str, message: str) -> None:
+        super().__init__(message)
+        self.which = "goal" if which == "goal" else "start"
+
+
 class UnknownNameError(InputError, KeyError):
     """An unknown planner, heuristic, vehicle, regulation, ... ; the message lists valid names."""
 

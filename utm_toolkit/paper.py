@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, PlanningError
 from .io.inputs import shown
 from .io.outputs import atomic_path, check_output_dir
 
@@ -178,6 +178,8 @@ def reproduce_paper(maps_dir: str | Path | None = None,
                          runs=repeats, on_error="raise")
         runs: dict[tuple[str, str], list[Any]] = {}
         for rec in result.rows:
+            if rec.status in ("invalid_start", "invalid_goal"):
+                raise PlanningError(rec.message)
             runs.setdefault((rec.scenario, rec.config), []).append(rec)
         for cfg in result.configs:
             h = str(cfg.options["heuristic"])

@@ -10,10 +10,10 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from utm_toolkit.geometry.freespace import prepare_lattice
 from utm_toolkit.geometry.grid import OccupancyGrid
 from utm_toolkit.planners.astar_grid import AStar2D, AStar3D
 from utm_toolkit.planners.base import Problem
-from utm_toolkit.planners.grid import prepare_lattice
 
 
 def reference_graph(blocked: np.ndarray, between: np.ndarray, res: float, levels: np.ndarray,

@@ -86,7 +86,7 @@ def fcl_clearance(boxes: list[tuple[float, ...]], route: np.ndarray) -> float:
 SOLVABLE_BOXES = [(40, 0, 0, 60, 70, 50), (20, 80, 0, 30, 90, 30)]
 
 def test_registry_lists_planners() -> None:
-    from utm_toolkit.planners.ompl_rrt import available_planners
+    from utm_toolkit.planners.ompl import available_planners
 
     assert {"astar2d", "astar3d"} <= set(NAMES), NAMES
     assert {c.name for c in available_planners()} <= set(NAMES)

@@ -11,7 +11,6 @@ import pytest
 
 from tests.plugins.conftest import ensure_plugin
 from utm_toolkit.compare import random_pairs
-from utm_toolkit.errors import PlanningError
 from utm_toolkit.geometry.loaders import load_world
 from utm_toolkit.geometry.world import World
 from utm_toolkit.paper import paper_world_path
@@ -83,11 +82,11 @@ def test_refusal_says_which_exact_check_failed() -> None:
     w = World.from_boxes([(40, 40, 0, 60, 60, 30)], bounds=(0, 0, 0, 100, 100, 120),
                          levels=(55.0,))
     # 2 m beside the building: the take-off column itself is inside the 3 m margin
-    with pytest.raises(PlanningError, match="vertical leg to 55 m comes 1.00 m inside"):
-        plan(Problem((38.0, 50.0, 0.0), (90.0, 90.0, 0.0), world=w, margin_m=3.0), "astar3d")
+    r = plan(Problem((38.0, 50.0, 0.0), (90.0, 90.0, 0.0), world=w, margin_m=3.0), "astar3d")
+    assert r.status == "invalid_start" and "vertical leg to 55 m comes 1.00 m inside" in r.message
     # inside it: the grid says so
-    with pytest.raises(PlanningError, match="inside an obstacle"):
-        plan(Problem((50.0, 50.0, 0.0), (90.0, 90.0, 0.0), world=w, margin_m=3.0), "astar3d")
+    r = plan(Problem((90.0, 90.0, 0.0), (50.0, 50.0, 0.0), world=w, margin_m=3.0), "astar3d")
+    assert r.status == "invalid_goal" and "inside an obstacle" in r.message
 
 
 def test_airborne_points_are_joined_too() -> None:

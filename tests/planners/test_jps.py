@@ -15,11 +15,11 @@ import math
 import numpy as np
 import pytest
 
+from utm_toolkit.geometry.freespace import planning_grid, prepare_lattice
 from utm_toolkit.geometry.loaders.city import CityParams, generate_city
 from utm_toolkit.planners import _jps_core as jps
 from utm_toolkit.planners._astar_core import HEURISTICS, Workspace
 from utm_toolkit.planners.base import Problem
-from utm_toolkit.planners.grid import planning_grid, prepare_lattice
 from utm_toolkit.planners.registry import make_planner
 
 

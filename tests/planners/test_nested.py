@@ -15,11 +15,12 @@ import math
 import numpy as np
 import pytest
 
+from utm_toolkit.geometry.freespace import Terminal, planning_grid, prepare_lattice
 from utm_toolkit.geometry.loaders.city import CityParams, generate_city
 from utm_toolkit.planners._astar_core import HEURISTICS, Workspace
 from utm_toolkit.planners._nested import expand_run, gap_savings, nested, refine
 from utm_toolkit.planners.base import Problem
-from utm_toolkit.planners.grid import GridQuery, Terminal, planning_grid, prepare_lattice
+from utm_toolkit.planners.grid import GridQuery
 from utm_toolkit.planners.registry import make_planner
 from utm_toolkit.planners.run import plan
 
@@ -165,7 +166,7 @@ def test_astar3d_reports_its_bound_on_a_city() -> None:
 
 
 def _direct_between(lat) -> np.ndarray:  # type: ignore[no-untyped-def]
-    from utm_toolkit.planners.grid import _restricted
+    from utm_toolkit.geometry.freespace.lattice import _restricted
 
     lv = lat.levels
     return np.stack([_restricted(lat.components, lv[L], lv[L + 1])

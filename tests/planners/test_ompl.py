@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 import textwrap
@@ -17,11 +18,13 @@ import ompl.base as ob  # noqa: E402
 import ompl.geometric as og  # noqa: E402
 import ompl.util as ou  # noqa: E402
 
-from utm_toolkit.errors import InputError, PlanningError  # noqa: E402
+from utm_toolkit.errors import InputError  # noqa: E402
 from utm_toolkit.geometry.clearance import ClearanceModel  # noqa: E402
 from utm_toolkit.geometry.world import World  # noqa: E402
-from utm_toolkit.planners import ompl_rrt  # noqa: E402
+from utm_toolkit.planners import ompl as ompl_rrt  # noqa: E402
 from utm_toolkit.planners.base import NO_PATH, SOLVED, TIMEOUT, Problem  # noqa: E402
+from utm_toolkit.planners.ompl import field as ompl_field  # noqa: E402
+from utm_toolkit.planners.ompl import planner as ompl_planner  # noqa: E402
 from utm_toolkit.planners.run import plan  # noqa: E402
 
 BOUNDS = (0.0, 0.0, 0.0, 100.0, 100.0, 60.0)
@@ -123,9 +126,9 @@ def test_field_checker_agrees_with_exact_distance() -> None:
     ex = prob.clearance
     lo, hi = np.array(BOUNDS[:3]), np.array(BOUNDS[3:])
     pad = 0.5
-    fld = ompl_rrt._build_field(ex, lo, hi, 20_000, h_min=0.1, tau=pad)
+    fld = ompl_field.build_field(ex, lo, hi, 20_000, h_min=0.1, tau=pad)
     stats: dict = {}
-    check = ompl_rrt._make_checker(fld, ex, pad, stats)
+    check = ompl_field.make_checker(fld, ex, pad, stats)
     rng = np.random.default_rng(0)
     P = lo + rng.random((3000, 3)) * (hi - lo)
     # Points near the wall surfaces too, where the bound is undecided.
@@ -141,7 +144,7 @@ def test_field_values_exact_near_buildings_lower_bounds_elsewhere() -> None:
     ex = problem().clearance
     lo, hi = np.array(BOUNDS[:3]), np.array(BOUNDS[3:])
     tau = 2.0
-    fld = ompl_rrt._build_field(ex, lo, hi, 30_000, h_min=0.1, tau=tau)
+    fld = ompl_field.build_field(ex, lo, hi, 30_000, h_min=0.1, tau=tau)
     nz, ny, nx = fld.shape
     Z, Y, X = np.meshgrid(*(fld.lo[i] + fld.h * np.arange(n) for i, n in
                             ((2, nz), (1, ny), (0, nx))), indexing="ij")
@@ -266,11 +269,12 @@ def test_time_budget_timeout() -> None:
     assert r.info["stopped_by"] == "time budget"
 
 
-def test_start_inside_margin_raises() -> None:
-    with pytest.raises(PlanningError, match=r"start .*inside the safety margin: clearance 1\.000"):
-        plan(problem(start=(39, 10, 0)), "rrtconnect")
-    with pytest.raises(PlanningError, match="goal"):
-        plan(problem(goal=(61, 10, 0)), "rrtconnect")
+def test_start_inside_margin_is_an_invalid_start() -> None:
+    r = plan(problem(start=(39, 10, 0)), "rrtconnect")
+    assert r.status == "invalid_start" and not r.waypoints
+    assert re.search(r"start .*inside the safety margin: clearance 1\.000", r.message)
+    r = plan(problem(goal=(61, 10, 0)), "rrtconnect")
+    assert r.status == "invalid_goal" and "goal" in r.message
 
 
 def test_bad_options() -> None:
@@ -287,8 +291,8 @@ def test_repair_replans_clipping_segment() -> None:
     space.setLongestValidSegmentFraction(0.5 / space.getMaximumExtent())
     si = ob.SpaceInformation(space)
     lo, hi = np.array(BOUNDS[:3]), np.array(BOUNDS[3:])
-    fld = ompl_rrt._build_field(ex, lo, hi, 50_000, h_min=0.1, tau=0.25)
-    si.setStateValidityChecker(ompl_rrt._make_checker(fld, ex, 0.25, {}))
+    fld = ompl_field.build_field(ex, lo, hi, 50_000, h_min=0.1, tau=0.25)
+    si.setStateValidityChecker(ompl_field.make_checker(fld, ex, 0.25, {}))
     si.setup()
 
     def state(p):  # type: ignore[no-untyped-def]
@@ -302,7 +306,7 @@ def test_repair_replans_clipping_segment() -> None:
     assert ex.excess_segments(pts[:1], pts[1:])[0] < 0
     import time
 
-    out, repairs, ok = ompl_rrt._certify_and_repair(
+    out, repairs, ok = ompl_planner._certify_and_repair(
         pts, ex, si, state, lambda st: [st[0], st[1], st[2]], og, ob, time.perf_counter() + 3.0)
     assert ok and repairs >= 1
     assert np.allclose(out[0], pts[0]) and np.allclose(out[-1], pts[-1])
@@ -314,7 +318,7 @@ _SCRIPT = textwrap.dedent("""
     from utm_toolkit.geometry.world import World
     from utm_toolkit.planners.base import Problem
     from utm_toolkit.planners.run import plan
-    from utm_toolkit.planners.ompl_rrt import available_planners
+    from utm_toolkit.planners.ompl import available_planners
     w = World.from_boxes([(40, 0, 0, 60, 80, 50)], bounds=(0, 0, 0, 100, 100, 60),
                          levels=(20.0,))
     p = Problem(start=(10, 10, 0), goal=(90, 10, 0), world=w, margin_m=3,
@@ -360,7 +364,7 @@ def test_missing_ompl_reported_with_hint() -> None:
     code = textwrap.dedent("""
         import sys
         sys.modules["ompl"] = None  # makes `import ompl` fail like an absent package
-        from utm_toolkit.planners import ompl_rrt
+        from utm_toolkit.planners import ompl as ompl_rrt
         print(ompl_rrt.available_planners())
         print(ompl_rrt.ompl_unavailable_reason())
     """)

@@ -11,13 +11,13 @@ import pytest
 pytest.importorskip("ompl")
 
 from utm_toolkit.compare import random_pairs  # noqa: E402
-from utm_toolkit.errors import InputError, PlanningError  # noqa: E402
-from utm_toolkit.geometry.loaders import load_world  # noqa: E402
-from utm_toolkit.geometry.world import World  # noqa: E402
-from utm_toolkit.planners._lattice_motion import (  # noqa: E402
+from utm_toolkit.errors import InputError  # noqa: E402
+from utm_toolkit.geometry.freespace.traverse import (  # noqa: E402
     segment_free,
     shorten_on_lattice,
 )
+from utm_toolkit.geometry.loaders import load_world  # noqa: E402
+from utm_toolkit.geometry.world import World  # noqa: E402
 from utm_toolkit.planners.base import FAILED, SOLVED, Problem  # noqa: E402
 from utm_toolkit.planners.registry import make_planner  # noqa: E402
 from utm_toolkit.planners.run import plan  # noqa: E402
@@ -196,8 +196,8 @@ def test_hover_point_in_a_blocked_cell_is_attached_exactly() -> None:
     assert r.waypoints[0] == (36.5, 20.2, 0.0) and r.waypoints[1] == (36.5, 20.2, 20.0)
     assert r.min_clearance_m >= 3.0 - 1e-9  # type: ignore[operator]
     far = Problem((37.0, 20.2, 0), (10, 90, 0), world=w, margin_m=3.0, seed=0)
-    with pytest.raises(PlanningError, match=r"start \(37, 20.2, 0\): no free cell"):
-        plan(far, "rrtconnect", validity="lattice", lattice_resolution_m=20.0, cache_dir="off")
+    r = plan(far, "rrtconnect", validity="lattice", lattice_resolution_m=20.0, cache_dir="off")
+    assert r.status == "invalid_start" and "start (37, 20.2, 0): no free cell" in r.message
 
 
 def test_lattice_keeps_per_building_margins_and_no_fly(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -221,10 +221,8 @@ def test_lattice_keeps_per_building_margins_and_no_fly(tmp_path) -> None:  # typ
 def test_cells_touching_at_a_corner_only_are_not_connected() -> None:
     """No motion crosses between free cells that share only a corner, and the components
     the connectivity test uses (4-connectivity) agree."""
-    from utm_toolkit.planners.ompl_rrt import _lattice_component
-
-    class FakeLattice:  # what the components read: ``blocked`` (weak-referenceable)
-        blocked = np.array([[[0, 1], [1, 0]]], np.uint8)
+    from utm_toolkit.geometry.freespace import prepare_lattice
+    from utm_toolkit.geometry.grid import OccupancyGrid
 
     mask = np.array([[0, 1], [1, 0]], np.uint8)  # free (0, 0) and (1, 1), diagonal
     rng = np.random.default_rng(5)
@@ -232,8 +230,10 @@ def test_cells_touching_at_a_corner_only_are_not_connected() -> None:
         a, b = rng.uniform(0, 1, 2), rng.uniform(1, 2, 2)
         assert not segment_free(mask, 0.0, 0.0, 1.0, a[0], a[1], b[0], b[1])
     assert not segment_free(mask, 0.0, 0.0, 1.0, 0.5, 0.5, 1.5, 1.5)  # through the corner
-    lat = FakeLattice()
-    assert _lattice_component(lat, 0, 0, 0) != _lattice_component(lat, 0, 1, 1)  # type: ignore[arg-type]
+    grid = OccupancyGrid(mask[None].astype(bool), 1.0, (0.0, 0.0), (55.0,))
+    lat = prepare_lattice(grid, 0.0, paper_inflation=0, three_d=False)
+    assert lat.blocked[0].tolist() == mask.tolist()
+    assert lat.component(0, 0, 0) != lat.component(0, 1, 1)
 
 
 def test_levels_solved_in_parallel_give_the_same_route() -> None:
@@ -256,16 +256,17 @@ def test_a_level_whose_process_dies_is_a_failed_level(monkeypatch) -> None:  # t
     import os
     import signal
 
-    from utm_toolkit.planners.ompl_rrt import OMPLPlanner
+    from utm_toolkit.planners.ompl import OMPLPlanner
 
     p = _problems(1)[0]
     levels = p.world.levels  # type: ignore[union-attr]
     real = OMPLPlanner._layer
 
-    def crashing(self, problem, prep, model, layer, flat, deadline, isolated=False):  # type: ignore[no-untyped-def]
+    def crashing(self, problem, validity, prep, reused, layer, flat, deadline,  # type: ignore[no-untyped-def]
+                 isolated=False):
         if isolated and layer[0] == levels[0]:  # the first level: never skipped
             os.kill(os.getpid(), signal.SIGKILL)
-        return real(self, problem, prep, model, layer, flat, deadline, isolated)
+        return real(self, problem, validity, prep, reused, layer, flat, deadline, isolated)
 
     monkeypatch.setattr(OMPLPlanner, "_layer", crashing)
     r = plan(p, make_planner("rrtconnect", validity="lattice", cache_dir="off",

@@ -11,14 +11,13 @@ import pytest
 
 from utm_toolkit.cli import main
 from utm_toolkit.errors import ResourceError
-from utm_toolkit.geometry.world import World
-from utm_toolkit.planners.base import Problem
-from utm_toolkit.planners.grid import (
+from utm_toolkit.geometry.freespace import (
     DEFAULT_RESOLUTION_M,
-    auto_resolution,
     check_planning_fits,
     planning_bytes,
 )
+from utm_toolkit.geometry.world import World
+from utm_toolkit.planners.base import Problem
 from utm_toolkit.planners.registry import make_planner
 
 
@@ -29,11 +28,10 @@ def _wide_world(size: float) -> World:
 
 def test_the_default_resolution_is_one_metre_whatever_the_size() -> None:
     assert DEFAULT_RESOLUTION_M == 1.0
-    assert auto_resolution(_wide_world(5000.0)) == 1.0
     w = _wide_world(1200.0)  # the old automatic rule chose 1.5 m here
     p = Problem((5, 5, 0), (1190, 1190, 0), world=w, margin_m=2.0)
     planner = make_planner("astar2d")
-    assert planner.grid_for(p).resolution == 1.0
+    assert planner.prepare(p).resolution == 1.0
     r = planner.plan(p)
     assert r.solved and r.info["cell_m"] == 1.0 and r.info["grid_shape"] == [2, 1200, 1200]
     r2 = make_planner("astar2d", resolution_m=2.5).plan(p)

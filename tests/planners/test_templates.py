@@ -108,22 +108,26 @@ def test_astar_honours_the_time_budget(name: str) -> None:
     assert math.isfinite(ok.length_m)
 
 
-def test_clear_forgets_prepared_lattices() -> None:
-    from utm_toolkit.geometry.derived import peek
+def test_clear_is_per_instance_and_the_free_space_stays_with_the_world() -> None:
+    """clear() forgets the instance's own workspace (the next query starts afresh and gives
+    the same route); the lattice is the World's, shared by every instance, and forgotten
+    with geometry.derived.clear."""
+    from utm_toolkit.geometry import derived
     from utm_toolkit.planners.astar_grid import AStar3D
 
     w = World.from_boxes([(40, 0, 0, 60, 70, 50)], bounds=(0, 0, 0, 100, 100, 120),
                          levels=(60.0,))
-    p = AStar3D()
+    p = AStar3D(search="plain")
     prob = Problem((10, 20, 0), (90, 20, 0), world=w, margin_m=2.0)
-    p.plan(prob)
-    grid = p.grid_for(prob)
-    ns = p._namespace
-    assert grid.__dict__["_utm_derived"][ns]
+    r1 = p.plan(prob)
+    assert p._ws is not None
     other = AStar3D()  # a new instance finds the preparation made by the first
     lat = other.prepare(prob)
     assert lat is p.prepare(prob)
     p.clear()
-    assert not grid.__dict__["_utm_derived"].get(ns)
-    assert peek(grid, ns, ("x",)) is None
+    assert p._ws is None
+    assert p.prepare(prob) is lat  # the World's free space stays
+    assert p.plan(prob).waypoints == r1.waypoints
+    derived.clear(w)
+    assert p.prepare(prob) is not lat
     assert isinstance(p, BasePlanner)

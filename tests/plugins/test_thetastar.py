@@ -4,6 +4,7 @@ contract, and what it recovers of the paper's 5x5 reduction."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -182,9 +183,10 @@ def test_walled_in_goal_is_no_path_and_start_in_margin_is_an_error() -> None:
         r = make_planner(name).plan(Problem(start=(1.5, 1.5, 0.0), goal=(11.5, 11.5, 0.0),
                                             grid=grid, margin_m=0.5))
         assert r.status == "no_path" and r.expansions and r.expansions > 0
-        with pytest.raises(PlanningError, match="start .*(margin|obstacle)"):
-            make_planner(name).plan(Problem(start=(8.5, 3.6, 0.0), goal=(1.5, 1.5, 0.0),
-                                            grid=occ_grid_wall()))
+        bad = make_planner(name).plan(Problem(start=(8.5, 3.6, 0.0), goal=(1.5, 1.5, 0.0),
+                                              grid=occ_grid_wall()))
+        assert bad.status == "invalid_start"
+        assert re.search("start .*(margin|obstacle)", bad.message)
 
 
 def occ_grid_wall() -> OccupancyGrid:

@@ -175,7 +175,8 @@ def planner_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     """Plan (and certify) from parsed `utm plan` arguments: ``(PlanResult, Problem)``."""
-    from ..planners.base import Airspace, Problem, parse_point
+    from ..errors import InvalidEndpointError
+    from ..planners.base import Airspace, Problem, Status, parse_point
     from ..planners.registry import make_planner
     from ..planners.run import plan
 
@@ -201,7 +202,12 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     problem = Problem(start, goal, grid=source.grid, world=source.world,
                       margin_m=margin, regulation=args.regulation,
                       time_budget_s=args.time_budget, seed=args.seed, airspace=airspace)
-    return plan(problem, planner, smooth=args.smooth), problem
+    result = plan(problem, planner, smooth=args.smooth)
+    if result.status in (Status.INVALID_START, Status.INVALID_GOAL):
+        # a start or goal that cannot be planned from is bad input: one line, exit 2
+        raise InvalidEndpointError(result.status.value.removeprefix("invalid_"),
+                                   result.message)
+    return result, problem
 
 
 def add_engine_arguments(p: argparse.ArgumentParser, default: str = "one per core") -> None:

@@ -95,7 +95,7 @@ def _cmd_planners(args: argparse.Namespace) -> int:
             for o in e.cls.options:
                 print(f"{'':<{width}}    {o.name} ({o.type.__name__}, default {o.default!r}): "
                       f"{o.doc}")
-    from ..planners.ompl_rrt import ompl_unavailable_reason
+    from ..planners.ompl import ompl_unavailable_reason
 
     reason = ompl_unavailable_reason()
     if reason:

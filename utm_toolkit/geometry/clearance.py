@@ -319,12 +319,6 @@ class ClearanceModel:
             margin_max_m=self.max_margin_m, regulation=self.regulation, buildings=n,
             worst=worst)
 
-    def column_excess(self, x: float, y: float, z_lo: float, z_hi: float) -> float:
-        """Excess (m) of the vertical segment above (x, y) from ``z_lo`` to ``z_hi`` (m)."""
-        a = np.array([[x, y, z_lo]], dtype=float)
-        b = np.array([[x, y, z_hi]], dtype=float)
-        return float(self.excess_segments(a, b)[0])
-
 
 def no_fly_columns(world: World, indices: Sequence[int]) -> World:
     """The buildings ``indices`` as columns from their base up to the world's ceiling (what a

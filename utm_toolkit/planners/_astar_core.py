@@ -493,7 +493,7 @@ def warm_up() -> None:
     if _WARM:
         return
     _WARM = True
-    from .grid import pad_flat
+    from ..geometry.freespace.lattice import pad_flat
 
     ws = Workspace((2, 2, 2))
     blocked = pad_flat(np.zeros((2, 2, 2), np.uint8))

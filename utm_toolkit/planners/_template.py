@@ -35,6 +35,7 @@ from .base import (
     PlannerSpecs,
     PlanResult,
     Problem,
+    Termination,
     route_length,
 )
 from .grid import GRID_OPTIONS, GridPlanner, GridQuery, SearchOutcome
@@ -56,7 +57,7 @@ class DirectRoute(BasePlanner):
         deterministic=True, optimal="none", complete="none",
         airspaces=frozenset({"levels", "band"}), needs_world=True)
 
-    def plan(self, problem: Problem) -> PlanResult:
+    def plan(self, problem: Problem, termination: Termination | None = None) -> PlanResult:
         t0 = time.perf_counter()
         world, model = problem.world, problem.clearance
         assert world is not None and model is not None  # specs.needs_world: plan() checks

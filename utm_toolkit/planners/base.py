@@ -9,7 +9,7 @@ Every planner, built in or from a plugin, is a class with a ``name``, a tuple of
   so any instance with the same settings reuses it; not counted in ``time_budget_s``;
 - ``plan(problem) -> PlanResult``: one query, within ``problem.time_budget_s`` (a planner
   that runs out returns :attr:`Status.TIMEOUT`); it calls ``prepare`` itself when needed;
-- ``clear()``: forget what ``prepare`` made.
+- ``clear()``: forget this instance's own state (workspaces); the next query starts afresh.
 
 Instances are constructed with their options as keyword arguments, validated against the
 specs by :class:`BasePlanner`.
@@ -19,15 +19,15 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
-from collections.abc import Callable, Hashable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..errors import InputError, PlanningError
+from ..geometry.freespace.budget import DEFAULT_LEVELS as _DEFAULT_LEVELS
 from ..io.inputs import shown
 from ..io.limits import MAX_COORD_M, MAX_TIME_BUDGET_S
 from ..options import Option, configure
@@ -39,7 +39,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.world import World
 
 Point3 = tuple[float, float, float]
-T = TypeVar("T")
 
 
 class Status(StrEnum):
@@ -49,6 +48,8 @@ class Status(StrEnum):
     NO_PATH = "no_path"  # proven (grid planners) or found impossible (margin, bounds)
     TIMEOUT = "timeout"  # the time or work budget ran out first
     FAILED = "failed"  # the planner crashed or returned a route it could not repair
+    INVALID_START = "invalid_start"  # the start is outside, in an obstacle or its margin
+    INVALID_GOAL = "invalid_goal"  # likewise the goal
 
     def __repr__(self) -> str:  # messages print the value, as when statuses were strings
         return repr(self.value)
@@ -64,7 +65,62 @@ class Status(StrEnum):
 
 
 SOLVED, NO_PATH, TIMEOUT, FAILED = Status.SOLVED, Status.NO_PATH, Status.TIMEOUT, Status.FAILED
+INVALID_START, INVALID_GOAL = Status.INVALID_START, Status.INVALID_GOAL
 STATUSES = tuple(Status)
+
+
+class Termination:
+    """When a query must stop (OMPL's ``PlannerTerminationCondition``): at a deadline, after
+    a work budget (in the planner's own unit of work: expansions, validity checks), when an
+    external ``stop`` event is set, whichever comes first.
+
+    Parameters
+    ----------
+    deadline
+        ``time.perf_counter()`` value at which the query's time is up (inf: none).
+    max_work
+        Work units after which the query stops (0: no work budget).
+    stop
+        A ``threading.Event`` (or anything with ``is_set()``) another thread may set.
+    """
+
+    __slots__ = ("deadline", "max_work", "stop", "work")
+
+    def __init__(self, deadline: float = math.inf, max_work: int = 0,
+                 stop: Any | None = None) -> None:
+        self.deadline = float(deadline)
+        self.max_work = int(max_work)
+        self.stop = stop
+        self.work = 0
+
+    @classmethod
+    def timed(cls, seconds: float, **kw: Any) -> Termination:
+        """A termination ``seconds`` from now."""
+        return cls(time.perf_counter() + float(seconds), **kw)
+
+    def __call__(self) -> bool:
+        """Whether the query must stop now."""
+        return (time.perf_counter() >= self.deadline
+                or (self.max_work > 0 and self.work >= self.max_work)
+                or (self.stop is not None and bool(self.stop.is_set())))
+
+    def count(self, n: int = 1) -> bool:
+        """Record ``n`` units of work; whether the query must stop now."""
+        self.work += int(n)
+        return self()
+
+    def time_left(self) -> float:
+        """Seconds (>= 0) until the deadline (inf without one)."""
+        return max(self.deadline - time.perf_counter(), 0.0)
+
+    @property
+    def why(self) -> str:
+        """What ended (or will end) the query: ``stop``, ``work budget`` or ``time budget``."""
+        if self.stop is not None and bool(self.stop.is_set()):
+            return "stop"
+        if self.max_work > 0 and self.work >= self.max_work:
+            return "work budget"
+        return "time budget"
 
 
 def parse_point(value: Sequence[float] | str, what: str) -> Point3:
@@ -98,7 +154,7 @@ def parse_point(value: Sequence[float] | str, what: str) -> Point3:
 
 
 #: The paper's flight levels, for worlds and grids that do not declare any (m).
-DEFAULT_LEVELS = (55.0, 65.0, 75.0, 85.0, 95.0, 105.0, 115.0)
+DEFAULT_LEVELS = _DEFAULT_LEVELS
 
 
 @dataclass(frozen=True)
@@ -302,10 +358,6 @@ class Problem:
         """The resolved regulation profile (None without one)."""
         return self.regulation  # type: ignore[return-value]  # resolved in __post_init__
 
-    @property
-    def regulation_name(self) -> str | None:
-        return None if self.profile is None else self.profile.name
-
 
 @dataclass(frozen=True)
 class PlanResult:
@@ -414,13 +466,14 @@ class Planner(Protocol):
 
     def prepare(self, problem: Problem) -> Any: ...
 
-    def plan(self, problem: Problem) -> PlanResult: ...
+    def plan(self, problem: Problem, termination: Termination | None = None
+             ) -> PlanResult: ...
 
     def clear(self) -> None: ...
 
 
 class BasePlanner:
-    """Convenience base: validated options, derived-data caching, ``clear``, results.
+    """Convenience base: validated options, ``clear``, results.
 
     Subclasses set ``name``, ``options``, ``specs``, ``summary`` and implement ``plan`` (and
     ``prepare`` when they have per-world work). Validated options are in ``self.config``
@@ -435,38 +488,25 @@ class BasePlanner:
 
     def __init__(self, **opts: Any) -> None:
         self.config: dict[str, Any] = configure(self.options, opts, f"planner {self.name!r}")
-        # Objects this instance derived data on (weakly): what clear() forgets.
-        self._prepared_on: weakref.WeakSet[Any] = weakref.WeakSet()
 
     # ------------------------------------------------------------------ contract
     def prepare(self, problem: Problem) -> Any:
         """Per-world preparation; the default has none."""
         return None
 
-    def plan(self, problem: Problem) -> PlanResult:  # pragma: no cover - abstract
+    def plan(self, problem: Problem, termination: Termination | None = None
+             ) -> PlanResult:  # pragma: no cover - abstract
+        """One query, ending when ``termination`` says (default: the problem's time
+        budget from now; :meth:`termination`)."""
         raise NotImplementedError
 
     def clear(self) -> None:
-        """Forget the data this planner class derived on the objects this instance used."""
-        from ..geometry.derived import clear
-
-        for obj in list(self._prepared_on):
-            clear(obj, self._namespace)
-        self._prepared_on.clear()
+        """Forget what this instance holds (its workspaces): the next query starts afresh.
+        The free space it planned in is the World's (cached on it under the one cache policy
+        and shared by every planner); :func:`utm_toolkit.geometry.derived.clear` forgets
+        that."""
 
     # ------------------------------------------------------------------ helpers
-    @property
-    def _namespace(self) -> str:
-        return f"planner:{type(self).__module__}.{type(self).__qualname__}"
-
-    def derived(self, obj: Any, key: Hashable, build: Callable[[], T]) -> T:
-        """Per-object cached preparation (see :mod:`utm_toolkit.geometry.derived`), shared by
-        every instance of this class, forgotten by :meth:`clear`."""
-        from ..geometry.derived import derived
-
-        self._prepared_on.add(obj)
-        return derived(obj, self._namespace, key, build)
-
     def check_airspace(self, problem: Problem) -> None:
         """Refuse a problem whose airspace this planner does not declare it can honour."""
         if problem.space.kind not in self.specs.airspaces:
@@ -475,9 +515,14 @@ class BasePlanner:
                 f"{' or '.join(sorted(self.specs.airspaces))})")
 
     @staticmethod
-    def deadline(problem: Problem) -> float:
-        """The ``time.perf_counter()`` value at which this query's budget runs out."""
-        return time.perf_counter() + problem.time_budget_s
+    def termination(problem: Problem, given: Termination | None = None) -> Termination:
+        """The query's termination: ``given``, or the problem's time budget from now."""
+        return given if given is not None else Termination.timed(problem.time_budget_s)
+
+    def invalid(self, problem: Problem, exc: Any, **kw: Any) -> PlanResult:
+        """The ``invalid_start`` / ``invalid_goal`` result of an InvalidEndpointError."""
+        status = INVALID_GOAL if getattr(exc, "which", "start") == "goal" else INVALID_START
+        return self.result(problem, status, message=str(exc), **kw)
 
     def result(self, problem: Problem, status: Status | str, **kw: Any) -> PlanResult:
         """A PlanResult with this planner's name, options and the problem's (largest) margin."""

@@ -5,15 +5,15 @@ from __future__ import annotations
 from typing import Any
 
 from ..errors import InputError, PlanningError
-from .base import Planner, PlanResult, Problem
+from .base import Planner, PlanResult, Problem, Termination
 from .registry import registry
 
 
 def plan(problem: Problem, planner: str | Planner = "astar3d", *, smooth: bool = True,
-         **options: Any) -> PlanResult:
+         termination: Termination | None = None, **options: Any) -> PlanResult:
     """Plan ``problem`` with ``planner`` (a registered name, with ``options``, or an
-    instance, already configured), shorten the route (``smooth``, see :mod:`.smooth`) and
-    certify it.
+    instance, already configured), until ``termination`` (default: the problem's time
+    budget), shorten the route (``smooth``, see :mod:`.smooth`) and certify it.
 
     Preparation (rasters, distance fields) is cached on the problem's world or grid, so a new
     instance with the same settings reuses it; nothing is kept per instance.
@@ -25,8 +25,9 @@ def plan(problem: Problem, planner: str | Planner = "astar3d", *, smooth: bool =
     ------
     UTMError
         For an unknown planner or option, options given with an instance, a planner that
-        cannot honour the problem, or an ill-posed problem (start/goal outside, in an
-        obstacle or inside the margin).
+        cannot honour the problem. A start or goal outside, in an obstacle or inside the
+        margin is the status ``invalid_start`` / ``invalid_goal`` (a planner that raises
+        instead raises here).
     """
     if isinstance(planner, str):
         inst = registry.make(planner, **options)
@@ -43,7 +44,9 @@ def plan(problem: Problem, planner: str | Planner = "astar3d", *, smooth: bool =
         raise PlanningError(
             f"planner {inst.name!r} cannot honour airspace {problem.space} (it plans in "
             f"{' or '.join(sorted(inst.specs.airspaces))})")
-    return finish(inst.plan(problem), problem, smooth)
+    # a planner written before terminations takes the problem alone
+    res = inst.plan(problem) if termination is None else inst.plan(problem, termination)
+    return finish(res, problem, smooth)
 
 
 def finish(result: PlanResult, problem: Problem, smooth: bool = True) -> PlanResult:

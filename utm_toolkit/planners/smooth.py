@@ -2,7 +2,10 @@
 
 What OMPL's ``PathSimplifier`` does for its own planners, done here against the problem's
 :class:`~utm_toolkit.geometry.clearance.ClearanceModel` (the exact distances certification
-uses), so it applies to grid routes too and can never break a margin:
+uses), so it applies to grid routes too and can never break a margin. It is the string
+pulling of the free space (:func:`utm_toolkit.geometry.freespace.traverse.shorten_on_lattice`,
+the same window, rounds and steps) with exact, batched segment checks instead of the lattice
+traversal:
 
 1. the take-off and landing columns stay as they are; in ``levels`` airspace the cruise is
    cut into its runs on one level (level changes stay), in a band it is one piece;
@@ -27,17 +30,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..geometry.clearance import TOL_M
+from ..geometry.freespace.traverse import SHORTEN_ROUNDS, SHORTEN_STEPS, SHORTEN_WINDOW
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.clearance import ClearanceModel
     from .base import Airspace
 
 #: Later vertices string pulling tests from each vertex (one batch of exact checks).
-WINDOW = 64
+WINDOW = SHORTEN_WINDOW
 #: Relaxation rounds, at most.
-ROUNDS = 12
+ROUNDS = SHORTEN_ROUNDS
 #: Fractions of the way to the chord tried per vertex and round.
-STEPS = np.array([1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125])
+STEPS = np.array(SHORTEN_STEPS)
 
 
 def shorten(points: np.ndarray, model: ClearanceModel, airspace: Airspace,

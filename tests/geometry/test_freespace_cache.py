@@ -1,5 +1,6 @@
-"""The disk cache of prepared lattices: reloaded when it matches, rebuilt when it is stale,
-truncated or corrupt, skipped with a warning when the directory cannot be written."""
+"""The disk cache of lattices: reloaded when it matches, rebuilt when it is stale, truncated
+or corrupt, skipped with a warning when the directory cannot be written; one file shared by
+every consumer of the same free space."""
 
 from __future__ import annotations
 
@@ -12,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from utm_toolkit.geometry.freespace import cache as lc
+from utm_toolkit.geometry.freespace import lattice as fl
 from utm_toolkit.geometry.loaders.city import CityParams, generate_city
-from utm_toolkit.planners import lattice_cache as lc
 from utm_toolkit.planners.base import Problem
-from utm_toolkit.planners.grid import GridPlanner
 from utm_toolkit.planners.registry import make_planner
 from utm_toolkit.planners.run import plan
 
@@ -39,10 +40,10 @@ def _files(d: Path) -> list[Path]:
 
 
 def _no_rebuild(monkeypatch: pytest.MonkeyPatch) -> None:
-    def refuse(self: GridPlanner, problem: Problem) -> None:
+    def refuse(*args: object) -> None:
         raise AssertionError("the lattice was rebuilt instead of reloaded")
 
-    monkeypatch.setattr(GridPlanner, "_prepare_grid", refuse)
+    monkeypatch.setattr(fl, "_build", refuse)
 
 
 @pytest.mark.parametrize("name", ["astar3d", "astar2d"])
@@ -169,3 +170,27 @@ def test_the_least_recently_used_files_are_evicted(tmp_path: Path,
     _plan(tmp_path, margin=5.0)
     left = _files(tmp_path)
     assert len(left) == 2 and first[0] in left
+
+
+def test_traffic_and_astar3d_share_one_lattice_and_one_file(tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch
+                                                           ) -> None:
+    """The traffic lattice is astar3d's: one object in memory, one file on disk, and the
+    planner's extra arrays (jump-point bit planes) are added to a file traffic wrote."""
+    from utm_toolkit.traffic.lattice import build_lattice
+
+    world = generate_city(3, CityParams(size_m=300))
+    lat_t = build_lattice(world, 3.0, cache_dir=str(tmp_path))
+    (f,) = _files(tmp_path)
+    size = f.stat().st_size
+    p = Problem(START, GOAL, world=world, margin_m=3.0)
+    planner = make_planner("astar3d", cache_dir=str(tmp_path), heuristic="octile")
+    assert planner.prepare(p) is lat_t
+    assert _files(tmp_path) == [f] and f.stat().st_size > size  # the bit planes added
+    with monkeypatch.context() as m:  # a new process: reloaded, bit planes included
+        _no_rebuild(m)
+        fresh = generate_city(3, CityParams(size_m=300))
+        r = plan(Problem(START, GOAL, world=fresh, margin_m=3.0),
+                 make_planner("astar3d", cache_dir=str(tmp_path), heuristic="octile"))
+        again = build_lattice(fresh, 3.0, cache_dir=str(tmp_path))
+    assert r.solved and np.array_equal(again.blocked, lat_t.blocked)

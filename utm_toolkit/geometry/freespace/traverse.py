@@ -1,16 +1,24 @@
-"""Segment traversal of a 2D blocked mask (numba): the OMPL planners' lattice motion check.
+"""Segment traversal of one level of a lattice (numba): the one test of "does this straight
+segment stay in free cells", and the string pulling built on it.
 
 :func:`segment_free` walks every cell a straight segment passes through (Amanatides & Woo,
-"A fast voxel traversal algorithm", 1987) over one level of a grid planner's lattice
+"A fast voxel traversal algorithm", 1987) over one level of a :class:`~.lattice.Lattice`
 (``blocked[iy, ix]``, origin the world x, y of the lower-left corner of cell (0, 0), square
 cells of ``res`` m) and says whether all of them are free. A free cell's closed square keeps
 the margin at the level's altitude (:meth:`OccupancyGrid.clearance_mask` with its segment
 slack), so a segment whose cells are all free keeps the margin at every point.
+:func:`motion_free` also accepts a lattice move between neighbouring free cell centres
+(each of its points is within half a cell diagonal of a free centre), which the traversal
+would refuse where it grazes a blocked corner.
 
 Conservative where rounding could matter: where the segment leaves a cell within
 :data:`CORNER_EPS` (in the segment parameter) of one of its corners, both cells beside the
 corner are checked as well as the diagonal one. A segment with an endpoint outside the grid
 is not free.
+
+:func:`shorten_on_lattice` is the string pulling and corner relaxation every lattice user
+runs (OMPL's lattice validity, traffic's routes, the lattice phase of route shortening):
+the algorithm of :mod:`utm_toolkit.planners.smooth`, with :func:`segment_free` as its test.
 """
 
 from __future__ import annotations
@@ -90,6 +98,45 @@ def segment_free(blocked: np.ndarray, ox: float, oy: float, res: float, ax: floa
     return True
 
 
+@njit(cache=True, nogil=True)
+def motion_free(blocked: np.ndarray, ox: float, oy: float, res: float, ax: float, ay: float,
+                bx: float, by: float) -> bool:  # pragma: no cover - compiled
+    """Whether a segment keeps the margin by the lattice argument: a move between the
+    centres of two neighbouring cells needs both cells free; any other segment must be
+    :func:`segment_free`."""
+    inv = 1.0 / res
+    u0 = (ax - ox) * inv
+    v0 = (ay - oy) * inv
+    u1 = (bx - ox) * inv
+    v1 = (by - oy) * inv
+    if (abs(u0 - math.floor(u0) - 0.5) < 1e-9 and abs(v0 - math.floor(v0) - 0.5) < 1e-9
+            and abs(u1 - math.floor(u1) - 0.5) < 1e-9 and abs(v1 - math.floor(v1) - 0.5) < 1e-9
+            and abs(u1 - u0) < 1.5 and abs(v1 - v0) < 1.5):
+        ny, nx = blocked.shape
+        for pu, pv in ((u0, v0), (u1, v1)):
+            ix = int(math.floor(pu))
+            iy = int(math.floor(pv))
+            if iy < 0 or iy >= ny or ix < 0 or ix >= nx or blocked[iy, ix] != 0:
+                return False
+        return True
+    return segment_free(blocked, ox, oy, res, ax, ay, bx, by)
+
+
+@njit(cache=True, nogil=True)
+def segments_free(blocked: np.ndarray, ox: float, oy: float, res: float, pts: np.ndarray
+                  ) -> np.ndarray:  # pragma: no cover - compiled
+    """``[k, L]``: whether segment k of the polyline ``pts`` ((N, 2) world m) keeps the
+    margin on level L of ``blocked`` ([L, iy, ix]), by :func:`motion_free`."""
+    n = pts.shape[0] - 1
+    nL = blocked.shape[0]
+    out = np.zeros((max(n, 0), nL), np.bool_)
+    for k in range(n):
+        for L in range(nL):
+            out[k, L] = motion_free(blocked[L], ox, oy, res, pts[k, 0], pts[k, 1],
+                                    pts[k + 1, 0], pts[k + 1, 1])
+    return out
+
+
 def _entry(fn: Any, mask: np.ndarray, args: tuple[Any, ...]) -> Any:
     from numba import typeof
 
@@ -109,13 +156,14 @@ def compiled_segment_free(mask: np.ndarray) -> Any:
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernel before any clock starts."""
+    """Compile (or load from numba's cache) the kernels before any clock starts."""
     m = np.zeros((2, 2), np.uint8)
     segment_free(m, 0.0, 0.0, 1.0, 0.5, 0.5, 1.5, 1.5)
     shorten_on_lattice(np.array([[0.5, 0.5], [1.5, 0.5], [1.5, 1.5]]), m, 0.0, 0.0, 1.0)
+    segments_free(m[None], 0.0, 0.0, 1.0, np.array([[0.5, 0.5], [1.5, 1.5]]))
 
 
-#: Later vertices string pulling tries from each vertex (as :mod:`..smooth` does).
+#: Later vertices string pulling tries from each vertex.
 SHORTEN_WINDOW = 64
 #: Relaxation rounds, at most, and the fractions of the way to the chord tried per vertex.
 SHORTEN_ROUNDS = 12
@@ -154,11 +202,12 @@ def _pull(P: np.ndarray, blocked: np.ndarray, ox: float, oy: float, res: float
 @njit(cache=True, nogil=True)
 def shorten_on_lattice(P: np.ndarray, blocked: np.ndarray, ox: float, oy: float,
                        res: float) -> np.ndarray:  # pragma: no cover - compiled
-    """A 2D polyline (N, 2) whose segments are all free on ``blocked``, shortened the way
-    :mod:`utm_toolkit.planners.smooth` shortens against exact distances, with
-    :func:`segment_free` as the test: string pulling, then rounds of moving each interior
-    vertex towards its neighbours' chord as far as both of its segments stay free, each
-    followed by string pulling; ends kept. Every segment of the result is free."""
+    """A 2D polyline (N, 2) whose segments are all free on ``blocked`` (or lattice moves),
+    shortened: string pulling (from each kept vertex the farthest of the next
+    :data:`SHORTEN_WINDOW` vertices a free segment reaches), then rounds of moving each
+    interior vertex towards its neighbours' chord as far as both of its segments stay free
+    (at :data:`SHORTEN_STEPS` of the way), each followed by string pulling; ends kept. Every
+    segment of the result is free."""
     P = _pull(P.copy(), blocked, ox, oy, res)
     for _ in range(SHORTEN_ROUNDS):
         before = _length(P)

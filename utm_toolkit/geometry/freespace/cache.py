@@ -10,10 +10,10 @@ rebuilt and the file rewritten. Files are written to a temporary name and rename
 crash leaves no half file under the real name. A cache directory that cannot be created or
 written gives one warning and no cache.
 
-The directory is the planner option ``cache_dir``, else ``$UTM_CACHE_DIR``, else
-``$XDG_CACHE_HOME/utm-toolkit`` (``~/.cache/utm-toolkit``); ``off`` disables it. Only
-lattices of at least :data:`MIN_NODES` nodes are cached: smaller ones are rebuilt faster
-than a file is checked.
+The directory is the option ``cache_dir`` of the planners and of traffic, else
+``$UTM_CACHE_DIR``, else ``$XDG_CACHE_HOME/utm-toolkit`` (``~/.cache/utm-toolkit``); ``off``
+disables it. Only lattices of at least :data:`MIN_NODES` nodes are cached: smaller ones are
+rebuilt faster than a file is checked.
 """
 
 from __future__ import annotations
@@ -31,18 +31,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._version import __version__
+from ..._version import __version__
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..geometry.world import World
+    from ..world import World
 
 #: Bump when the file layout or what a lattice means changes.
 FORMAT_VERSION = 1
 MAGIC = b"UTMLAT01"
 #: Lattices with fewer nodes are not cached.
 MIN_NODES = 4_000_000
-#: Files kept per cache directory, least recently used first out (a 5 km city at 1 m is
-#: about 0.6 GB for astar3d, 0.26 GB for astar2d).
+#: Files kept per cache directory, least recently used first out.
 MAX_FILES = 8
 _LEN = struct.Struct("<Q")
 
@@ -50,8 +49,8 @@ _LEN = struct.Struct("<Q")
 #: The modules whose code decides what a prepared lattice holds: a change to any of them makes
 #: every file written before it stale.
 _CODE = ("geometry/raster.py", "geometry/grid.py", "geometry/_edt.py", "geometry/clearance.py",
-         "planners/grid.py", "planners/_jps_core.py", "planners/astar_grid.py",
-         "planners/lattice_cache.py")
+         "geometry/freespace/lattice.py", "geometry/freespace/cache.py",
+         "planners/_jps_core.py", "planners/astar_grid.py")
 _CODE_DIGEST: str | None = None
 
 
@@ -60,7 +59,7 @@ def code_digest() -> str:
     global _CODE_DIGEST
     if _CODE_DIGEST is None:
         h = hashlib.sha256(__version__.encode())
-        root = Path(__file__).resolve().parent.parent
+        root = Path(__file__).resolve().parent.parent.parent
         for rel in _CODE:
             try:
                 h.update((root / rel).read_bytes())
@@ -88,7 +87,7 @@ def cache_dir(option: str = "") -> Path | None:
 def world_digest(world: World) -> str:
     """A digest of everything a World's rasters depend on (shapes, heights, kinds, bounds,
     levels, zones), cached on the world. Meshes are hashed only when they are the shape."""
-    from ..geometry.derived import derived
+    from ..derived import derived
 
     def build() -> str:
         h = hashlib.sha256()
