@@ -137,7 +137,9 @@ def test_unplannable_flight_is_rejected_with_its_reason(world) -> None:  # type:
                FlightRequest("fine", (0.0, -100.0), (0.0, 100.0), 0.0, 0, 2))
     res = plan_traffic(world, Demand(flights), "deconflict")
     assert res.outcome("tight").status == "rejected"
-    assert "take-off column" in res.outcome("tight").reason
+    why = res.outcome("tight").reason
+    assert why.startswith("take-off at the start (34, -50, 0) cannot be joined")
+    assert "its vertical leg to 30 m comes 1.00 m inside the margin" in why
     assert res.outcome("fine").status == "accepted"
 
 

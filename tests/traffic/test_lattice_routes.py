@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from utm_toolkit.planners.grid import planning_grid, prepare_lattice
+from utm_toolkit.geometry.freespace import planning_grid, prepare_lattice
 from utm_toolkit.traffic.corridor import build_corridor
 from utm_toolkit.traffic.lattice import build_lattice
 from utm_toolkit.traffic.profile import Speeds
@@ -26,8 +26,10 @@ def test_lattice_is_the_grid_planners(world) -> None:  # type: ignore[no-untyped
 
 
 def test_routes_keep_the_margin_exactly_on_every_level(world) -> None:  # type: ignore[no-untyped-def]
+    from utm_toolkit.geometry.clearance import ClearanceModel
+
     lat = build_lattice(world, 2.0)
-    finder = RouteFinder(lat)
+    finder = RouteFinder(lat, ClearanceModel.for_world(world, 2.0))
     sp = Speeds.of_vehicle("ardrone2")
     n_checked = 0
     for i, a in enumerate(PADS):

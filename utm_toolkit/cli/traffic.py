@@ -55,6 +55,9 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="horizontal and vertical separation (m, default 30,10)")
     s.add_argument("--margin", type=float, default=2.0, metavar="M",
                    help="building margin every trajectory keeps (m, default 2)")
+    s.add_argument("--regulation", metavar="NAME|FILE",
+                   help="regulation profile: per-building margins (at least --margin), "
+                        "no-fly elements and zones, as in utm plan (see `utm regulations`)")
     s.add_argument("--max-delay", type=float, default=600.0, metavar="S",
                    help="largest accepted arrival delay (s, default 600)")
     s.add_argument("--vehicle", default="ardrone2", metavar="NAME|FILE",
@@ -139,6 +142,10 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
 
         check_flight_options(args.vehicle, args.wind, 0.0, args.cruise_speed, args.dt)
     world = load_world(args.world)
+    if args.regulation is not None:
+        from ..traffic.lattice import traffic_model
+
+        traffic_model(world, args.margin, args.regulation)  # a bad profile fails now
     if args.demand:
         demand = read_demand(args.demand)
     else:
@@ -150,7 +157,8 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
             except ValueError:
                 raise InputError(f"--vertiports {args.vertiports!r}: expected a number or a "
                                  ".csv file") from None
-            lattice = build_lattice(world, args.margin, args.resolution)
+            lattice = build_lattice(world, args.margin, args.resolution,
+                                    regulation=args.regulation)
             ports = place_vertiports(lattice, n_ports, args.seed, args.vertiport_spacing)
         demand = generate_demand(ports, args.flights, args.window, args.seed, args.arrivals,
                                  _priorities(args.priorities))
@@ -159,7 +167,7 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
     result = plan_traffic(world, demand, args.strategy, args.separation,
                           margin_m=args.margin, max_delay_s=args.max_delay,
                           vehicle=args.vehicle, cruise_speed_m_s=args.cruise_speed,
-                          resolution_m=args.resolution,
+                          resolution_m=args.resolution, regulation=args.regulation,
                           tracking_allowance_m=args.allowance, strategy_options=opts)
     metrics = dict(result.metrics)
     flight = None
@@ -270,9 +278,11 @@ def format_metrics(m: dict[str, Any]) -> str:
             return f"{v:.{nd}f}{unit}"
         return f"{v}{unit}"
 
+    rule = (f"regulation {m['regulation']}, margins {m['margin_m']:g}-"
+            f"{m['margin_max_m']:g} m" if m.get("regulation") else f"margin {m['margin_m']:g} m")
     lines = [
         f"strategy         {m['strategy']} on {m['world']} (H {m['separation_h_m']:g} m, "
-        f"V {m['separation_v_m']:g} m, margin {m['margin_m']:g} m)",
+        f"V {m['separation_v_m']:g} m, {rule})",
         f"flights          {m['flights_accepted']}/{m['flights_requested']} accepted, "
         f"{m['flights_rejected']} rejected",
         f"conflicts        {m['conflict_pairs']} pairs, {m['los_events']} LoS events; min "

@@ -8,6 +8,7 @@ import io
 import json
 import math
 import time
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,6 +57,8 @@ class FlightOutcome:
     min_clearance_m: float | None = None
     planning_ms: float = 0.0
     how: str = ""
+    #: exact minimum excess (m) over the obstacles' margins (>= 0 when accepted)
+    min_excess_m: float | None = None
 
     @property
     def accepted(self) -> bool:
@@ -107,28 +110,33 @@ class FlightOutcome:
 
 
 class TrafficContext:
-    """What strategies share: the world, its lattice, routes, speeds, separation, limits.
+    """What strategies share: the world, its clearance model and lattice, routes, speeds,
+    separation, limits.
 
     Strategies call :meth:`solo` for a flight's corridor and solo choice, and
-    :meth:`accept`/:meth:`reject` to record a decision (accept certifies the trajectory's
-    clearance by exact distance and that it stays inside the world).
+    :meth:`accept`/:meth:`reject` to record a decision (accept certifies the trajectory
+    exactly against the clearance model, every building's own margin, no-fly elements and
+    zones included, and that it stays inside the world).
     """
 
     def __init__(self, world: World, *, h_m: float, v_m: float, margin_m: float,
                  max_delay_s: float, speeds: Speeds, resolution_m: float = 0.0,
                  route_levels: Sequence[int] | None = None,
-                 linearisation_m: float = LINEARISATION_M) -> None:
-        from .lattice import build_lattice
+                 linearisation_m: float = LINEARISATION_M, regulation: Any = None,
+                 cache_dir: str = "") -> None:
+        from .lattice import build_lattice, traffic_model
         from .routes import RouteFinder
 
         self.world = world
         self.h_m, self.v_m = h_m, v_m
-        self.margin_m = margin_m
+        self.model = traffic_model(world, margin_m, regulation)
+        self.margin_m = self.model.margin_m
         self.max_delay_s = max_delay_s
         self.speeds = speeds
         self.linearisation_m = linearisation_m
         t0 = time.perf_counter()
-        self.lattice = build_lattice(world, margin_m, resolution_m)
+        self.lattice = build_lattice(world, margin_m, resolution_m, regulation=regulation,
+                                     cache_dir=cache_dir)
         self.lattice_s = time.perf_counter() - t0
         nL = self.lattice.n_levels
         if route_levels is None:
@@ -138,9 +146,11 @@ class TrafficContext:
             raise InputError(f"route level {bad[0]} does not exist; the world has levels "
                              f"0..{nL - 1} ({', '.join(f'{h:g}' for h in self.lattice.levels)} m)")
         self.route_levels = tuple(int(L) for L in route_levels)
-        self.finder = RouteFinder(self.lattice)
+        self.finder = RouteFinder(self.lattice, self.model)
         self._corridors: dict[tuple, Corridor] = {}
-        self._clearance: dict[int, tuple[Any, float]] = {}
+        # per leg object (legs are shared by the corridors' plans): (min excess, clearance)
+        self._clearance: weakref.WeakKeyDictionary[Any, tuple[float, float]] = \
+            weakref.WeakKeyDictionary()
         self.route_s = 0.0
         self.certify_s = 0.0
 
@@ -165,13 +175,15 @@ class TrafficContext:
         return corr, (choices[0] if choices else None)
 
     def no_route_reason(self, req: FlightRequest, corr: Corridor) -> str:
+        from ..geometry.freespace.terminals import refusal
+
         lv = self.lattice.levels
-        if not corr.takeoff_ok.any():
-            return (f"the take-off column at the start keeps the {self.margin_m:g} m margin "
-                    "to no flight level")
-        if not corr.landing_ok.any():
-            return (f"the landing column at the goal keeps the {self.margin_m:g} m margin "
-                    "to no flight level")
+        levels = list(range(self.lattice.n_levels))
+        for what, p, ok in (("take-off at the start", req.start, corr.takeoff_ok),
+                            ("landing at the goal", req.goal, corr.landing_ok)):
+            if not ok.any():
+                _, why = self.finder.pad(*p)
+                return str(refusal(self.lattice, (p[0], p[1], 0.0), what, levels, why))
         return ("no route keeps the margin between start and goal on the searched levels "
                 f"({', '.join(f'{lv[L]:g}' for L in self.route_levels)} m)")
 
@@ -198,34 +210,44 @@ class TrafficContext:
         inside = bool(np.all((p[:, 0] >= xmin - eps) & (p[:, 0] <= xmax + eps)
                              & (p[:, 1] >= ymin - eps) & (p[:, 1] <= ymax + eps)
                              & (p[:, 2] >= -eps) & (p[:, 2] <= zmax + eps)))
-        if clearance < self.margin_m - CLEARANCE_TOL_M or not inside:
-            why = (f"its trajectory came {clearance:.3f} m from a building, inside the "
-                   f"{self.margin_m:g} m margin" if inside else
+        excess = self.excess(plan)
+        if excess < -CLEARANCE_TOL_M or not inside:
+            why = (f"its trajectory came {-excess:.3f} m inside a building's margin "
+                   f"(clearance {clearance:.3f} m)" if inside else
                    "its trajectory leaves the world's bounds")
             return FlightOutcome(req, "rejected", why, solo_duration_s=solo[0],
                                  solo_length_m=solo_len, planning_ms=ms)
         return FlightOutcome(req, "accepted", "", plan, t, p, solo[0], solo_len,
-                             None if math.isinf(clearance) else clearance, ms, how)
+                             None if math.isinf(clearance) else clearance, ms, how,
+                             None if math.isinf(excess) else excess)
 
-    def certify(self, plan: TimedPlan) -> float:
-        """Exact minimum clearance (m) of every leg of ``plan`` to the buildings (cached
-        per leg)."""
-        if not self.world.buildings:
-            return math.inf
+    def _legs(self, plan: TimedPlan) -> list[tuple[float, float]]:
+        """``(min excess, min clearance)`` (m) of each leg of ``plan``, exact against the
+        clearance model and the buildings (cached per leg)."""
         t0 = time.perf_counter()
-        todo = [leg for leg in plan.legs if id(leg) not in self._clearance
-                or self._clearance[id(leg)][0] is not leg]
+        todo = [leg for leg in plan.legs if leg not in self._clearance]
         if todo:
             a = np.concatenate([leg.points[:-1] for leg in todo])
             b = np.concatenate([leg.points[1:] for leg in todo])
-            d = np.asarray(self.world.segments_clearance(a, b), dtype=float)
+            e = self.model.excess_segments(a, b)
+            d = (np.asarray(self.world.segments_clearance(a, b), dtype=float)
+                 if self.world.buildings else np.full(len(a), math.inf))
             k = 0
             for leg in todo:
                 n = len(leg.points) - 1
-                self._clearance[id(leg)] = (leg, float(d[k:k + n].min()))
+                self._clearance[leg] = (float(e[k:k + n].min()), float(d[k:k + n].min()))
                 k += n
         self.certify_s += time.perf_counter() - t0
-        return min(self._clearance[id(leg)][1] for leg in plan.legs)
+        return [self._clearance[leg] for leg in plan.legs]
+
+    def certify(self, plan: TimedPlan) -> float:
+        """Exact minimum clearance (m) of every leg of ``plan`` to the buildings."""
+        return min(c for _, c in self._legs(plan))
+
+    def excess(self, plan: TimedPlan) -> float:
+        """Exact minimum excess (m) of ``plan`` over its obstacles' margins (>= 0: every
+        building's own margin, no-fly elements and zones kept)."""
+        return min(e for e, _ in self._legs(plan))
 
 
 @dataclass(frozen=True, eq=False)
@@ -395,6 +417,8 @@ def plan_traffic(
     strategy_options: Mapping[str, Any] | None = None,
     baseline: bool = True,
     intents: bool = True,
+    regulation: Any = None,
+    cache_dir: str = "",
 ) -> TrafficResult:
     """Plan many flights with one strategy.
 
@@ -411,6 +435,11 @@ def plan_traffic(
         lose separation.
     margin_m
         Clearance (m) every trajectory keeps from every building (exact, certified).
+    regulation
+        A regulation profile (name, file or Profile): every building keeps the larger of
+        ``margin_m`` and its kinds' distances, no-fly elements and the zones the profile
+        names are avoided, by the lattice, the routes and the certification (the same
+        clearance model as ``utm plan --regulation``).
     max_delay_s
         The largest arrival delay (s) over the solo route on time that a flight accepts;
         beyond it, it is rejected.
@@ -430,6 +459,9 @@ def plan_traffic(
         Keyword options of the strategy.
     baseline
         Also count the conflicts of the solo trajectories on time (the unmanaged baseline).
+    cache_dir
+        The disk cache of large lattices (``''`` = ``$UTM_CACHE_DIR`` or the default,
+        ``'off'``).
     intents
         Also build the operational intents and count the flight pairs whose intents
         intersect (``intent_conflict_pairs``).
@@ -471,7 +503,7 @@ def plan_traffic(
     speeds = Speeds.of_vehicle(vehicle, cruise_speed_m_s)
     ctx = TrafficContext(world, h_m=H, v_m=V, margin_m=m, max_delay_s=md_s, speeds=speeds,
                          resolution_m=resolution_m, route_levels=route_levels,
-                         linearisation_m=lin)
+                         linearisation_m=lin, regulation=regulation, cache_dir=cache_dir)
     t_plan = time.perf_counter()
     outcomes = strat.plan(ctx, list(dem.flights))
     plan_s = time.perf_counter() - t_plan
@@ -544,6 +576,10 @@ def _metrics(strategy: str, outcomes: Sequence[FlightOutcome], report: ConflictR
         "separation_h_m": ctx.h_m,
         "separation_v_m": ctx.v_m,
         "margin_m": ctx.margin_m,
+        "regulation": ctx.model.regulation,
+        "margin_max_m": ctx.model.max_margin_m,
+        "min_excess_m": min((o.min_excess_m for o in acc
+                             if o.min_excess_m is not None), default=None),
         "min_clearance_m": min((o.min_clearance_m for o in acc
                                 if o.min_clearance_m is not None), default=None),
         "max_delay_s": ctx.max_delay_s,

@@ -4,22 +4,28 @@ and the timed moves a flight through it is made of.
 A :class:`Corridor` holds a few solo routes between two pads, each found on a different
 flight level (a low level's route follows the streets and is usually valid on every level
 above it; a high level's route is more direct but only valid where it was found). Every
-horizontal leg is checked on every level against the lattice (each of its segments must
-only cross unrestricted cells), the pads' columns and the level changes at each leg end
-come from the lattice's column restrictions. Moves are :class:`~.profile.Leg`: take-off,
-the route's horizontal legs at a level, level changes, landing.
+horizontal segment is checked on every level against the lattice (it must only cross
+unrestricted cells, :func:`~utm_toolkit.geometry.freespace.traverse.segments_free`), and the
+segments at the pads, which the lattice may refuse where a pad's cell is restricted, exactly
+against the clearance model; the pads' columns are their terminals' (certified exactly), the
+level changes at each leg end come from the lattice's column restrictions. Moves are
+:class:`~.profile.Leg`: take-off, the route's horizontal legs at a level, level changes,
+landing.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .lattice import Lattice
 from .profile import LINEARISATION_M, Leg, Speeds, TimedPlan, legs_of, pieces_of_leg, single_leg
 from .routes import RouteFinder
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..geometry.freespace import Lattice
 
 
 @dataclass(eq=False)
@@ -135,14 +141,13 @@ def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, floa
                    linearisation_m: float = LINEARISATION_M) -> Corridor:
     """Routes between two ground points found on ``route_levels`` (duplicates of an earlier
     route dropped), with every leg's validity on every level."""
-    from ._route_kernels import legs_valid
-
     lat = finder.lat
-    takeoff_ok = _col_levels(lat, start)
-    landing_ok = _col_levels(lat, goal)
+    takeoff_ok = np.zeros(lat.n_levels, dtype=bool)
+    takeoff_ok[finder.pad_levels(*start)] = True
+    landing_ok = np.zeros(lat.n_levels, dtype=bool)
+    landing_ok[finder.pad_levels(*goal)] = True
     options: list[RouteOption] = []
     seen: list[np.ndarray] = []
-    origin = np.asarray(lat.origin)
     for Lr in route_levels:
         if not (takeoff_ok[Lr] and landing_ok[Lr]):
             continue
@@ -157,12 +162,8 @@ def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, floa
         horiz = legs[1:-1]
         legs2d = [(leg.points[:, :2].copy(), leg.cum.copy(), leg.v, leg.a, leg.duration)
                   for leg in horiz]
-        pts = np.concatenate([leg[0] for leg in legs2d])
-        starts = np.concatenate([[0], np.cumsum([len(leg[0]) for leg in legs2d])])
-        valid = legs_valid(finder._stack, (pts - origin) / lat.resolution,
-                           starts.astype(np.int64))
-        # found there: string-pulled segments or lattice moves, safe by construction (the
-        # pads' own hops inside their cells included)
+        valid = _legs_valid(finder, legs2d)
+        # found there: free segments or certified attach legs, safe by construction
         valid[:, Lr] = True
         corners = np.vstack([legs2d[0][0][0]] + [leg[0][-1] for leg in legs2d])
         options.append(RouteOption(int(Lr), legs2d, valid, corners,
@@ -170,20 +171,41 @@ def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, floa
     return Corridor(lat, speeds, start, goal, options, takeoff_ok, landing_ok, linearisation_m)
 
 
+def _legs_valid(finder: RouteFinder, legs2d: list[tuple[np.ndarray, np.ndarray, float, float,
+                                                         float]]) -> np.ndarray:
+    """``[k, L]``: whether every segment of leg k keeps the margin at level L: on the
+    lattice, or (the first and last segments, which join the pads) exactly."""
+    from ..geometry.clearance import TOL_M
+    from ..geometry.freespace.traverse import segments_free
+
+    lat = finder.lat
+    pts = np.concatenate([leg[0] for leg in legs2d])
+    sizes = [len(leg[0]) for leg in legs2d]
+    ox, oy = lat.origin
+    # consecutive legs share their corner point, so segment k0 + n - 1 (from a leg's last
+    # point to the next leg's first) has no length and belongs to no leg
+    seg = segments_free(lat.blocked, float(ox), float(oy), float(lat.resolution),
+                        np.ascontiguousarray(pts))
+    for i in (0, len(pts) - 2):  # the pads' segments, where the lattice may say no
+        if len(pts) < 2 or seg[i].all():
+            continue
+        a = np.column_stack([np.repeat(pts[i:i + 1], lat.n_levels, 0), lat.levels])
+        b = np.column_stack([np.repeat(pts[i + 1:i + 2], lat.n_levels, 0), lat.levels])
+        seg[i] |= finder.model.segments_keep(a, b, TOL_M)
+    out = np.zeros((len(legs2d), lat.n_levels), dtype=bool)
+    k0 = 0
+    for k, n in enumerate(sizes):
+        rows = seg[k0:k0 + n - 1]
+        out[k] = rows.all(axis=0) if len(rows) else True
+        k0 += n
+    return out
+
+
 def _cells(lat: Lattice, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     iy, ix = lat.cells_of(xy)
     _, ny, nx = lat.shape
     inside = (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
     return np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1), inside
-
-
-def _col_levels(lat: Lattice, xy: tuple[float, float]) -> np.ndarray:
-    """[L]: whether the column from the ground at ``xy`` to level L keeps the margin."""
-    iy, ix, inside = _cells(lat, np.asarray(xy, dtype=float))
-    if not inside[0]:
-        return np.zeros(lat.n_levels, dtype=bool)
-    return np.array([bool(lat.column_free(-1, L)[iy[0], ix[0]])
-                     for L in range(lat.n_levels)])
 
 
 def _changes(lat: Lattice, corners: np.ndarray) -> np.ndarray:

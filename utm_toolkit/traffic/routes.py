@@ -1,22 +1,29 @@
 """Solo routes on the flight-level lattice: take-off column, a string-pulled 2D path on one
 level, landing column.
 
-The 2D search is an 8-connected weighted A* on the level's unrestricted cells (numba,
-:mod:`._route_kernels`), then the path is string-pulled: a straight segment is kept only when
-every cell its closed supercover meets is unrestricted, so each of its points lies in an
-unrestricted cell's square and keeps the margin (the lattice's slack argument). The legs a
-flight is accepted with are certified by exact clearance when it is accepted
-(:meth:`.core.TrafficContext.certify`).
+A pad joins a level by its terminal (:func:`utm_toolkit.geometry.freespace.terminals`): its
+vertical column certified exactly against the clearance model and, where its own cell is
+restricted, a certified straight leg at the level to the nearest free cell, as the grid
+planners' endpoints. The 2D search is an 8-connected weighted A* on the level's unrestricted
+cells (numba, :mod:`._route_kernels`) between the pads' terminal cells, then the path is
+string-pulled and its corners relaxed on the lattice
+(:func:`~utm_toolkit.geometry.freespace.traverse.shorten_on_lattice`): every segment stays in
+unrestricted cells, so each of its points keeps the margin (the lattice's slack argument),
+the attach legs are kept as they were certified. The legs a flight is accepted with are
+certified exactly again when it is accepted (:meth:`.core.TrafficContext.certify`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .lattice import Lattice
+if TYPE_CHECKING:  # pragma: no cover
+    from ..geometry.clearance import ClearanceModel
+    from ..geometry.freespace import Lattice, Terminal
 
 #: Heuristic weight of the 2D A*: routes within this factor of the lattice optimum, found
 #: with far fewer expansions than the optimal search.
@@ -44,13 +51,16 @@ class LevelRoute:
 
 
 class RouteFinder:
-    """Solo routes between ground points on a :class:`Lattice`, cached per (start, goal,
-    level)."""
+    """Solo routes between ground points on a lattice under a clearance model, cached per
+    (start, goal, level)."""
 
-    def __init__(self, lattice: Lattice, weight: float = DEFAULT_WEIGHT) -> None:
+    def __init__(self, lattice: Lattice, model: ClearanceModel,
+                 weight: float = DEFAULT_WEIGHT) -> None:
         self.lat = lattice
+        self.model = model
         self.weight = float(weight)
         self._stack = np.ascontiguousarray(lattice.free, dtype=np.uint8)
+        self._pads: dict[tuple[float, float], tuple[list[Terminal | None], dict[int, str]]] = {}
         self._layers = [self._stack[L] for L in range(lattice.n_levels)]
         _, ny, nx = lattice.shape
         n = ny * nx
@@ -94,13 +104,28 @@ class RouteFinder:
         self.landmark_s += time.perf_counter() - t0
         return lm
 
+    def pad(self, x: float, y: float) -> tuple[list[Terminal | None], dict[int, str]]:
+        """The ground point's terminal on each level (None where it has none) and, for
+        those levels, why (cached per point)."""
+        from ..geometry.freespace.terminals import terminals
+
+        key = (round(float(x), 6), round(float(y), 6))
+        hit = self._pads.get(key)
+        if hit is None:
+            lat = self.lat
+            ts, why = terminals(lat, self.model, (float(x), float(y), 0.0),
+                                list(range(lat.n_levels)), max_nodes=1)
+            per: list[Terminal | None] = [None] * lat.n_levels
+            for t in ts:
+                if per[t.level] is None:
+                    per[t.level] = t
+            hit = self._pads[key] = (per, why)
+        return hit
+
     def pad_levels(self, x: float, y: float) -> np.ndarray:
-        """Levels reachable by a vertical column from the ground at (x, y)."""
-        iy, ix = self.lat.cell_of(x, y)
-        if not self.lat.in_grid(iy, ix):
-            return np.zeros(0, np.int64)
-        return np.array([L for L in range(self.lat.n_levels)
-                         if self.lat.column_free(-1, L)[iy, ix]], dtype=np.int64)
+        """Levels a pad at (x, y) on the ground can take off to or land from."""
+        per, _ = self.pad(x, y)
+        return np.array([L for L, t in enumerate(per) if t is not None], dtype=np.int64)
 
     def route(self, start: tuple[float, float], goal: tuple[float, float], level: int,
               bound_m: float = math.inf) -> LevelRoute | None:
@@ -120,16 +145,15 @@ class RouteFinder:
 
     def _search(self, start: tuple[float, float], goal: tuple[float, float], L: int,
                 bound_m: float) -> LevelRoute | None:
-        from ._route_kernels import astar_2d, string_pull
+        from ..geometry.freespace.traverse import shorten_on_lattice
+        from ._route_kernels import astar_2d
 
         lat = self.lat
-        sy, sx = lat.cell_of(*start)
-        gy, gx = lat.cell_of(*goal)
-        if not (lat.in_grid(sy, sx) and lat.in_grid(gy, gx)):
+        ts, tg = self.pad(*start)[0][L], self.pad(*goal)[0][L]
+        if ts is None or tg is None:
             return None
-        col = lat.column_free(-1, L)
-        if not (col[sy, sx] and col[gy, gx]):
-            return None
+        _, sy, sx = ts.node
+        _, gy, gx = tg.node
         layer = self._layers[L]
         self._run += 2
         res = lat.resolution
@@ -141,15 +165,17 @@ class RouteFinder:
         self.searches += 1
         if not math.isfinite(cost):
             return None
-        ox, oy = lat.origin
-        # cell units; the pads' exact positions at both ends, the start and goal cell
-        # centres next to them (a hop inside one cell, always safe)
-        centres = path[:, ::-1].astype(np.float64) + 0.5  # (x, y) in cell units
-        s = np.array([(start[0] - ox) / res, (start[1] - oy) / res])
-        g = np.array([(goal[0] - ox) / res, (goal[1] - oy) / res])
-        pts = np.vstack([s, centres, g])
-        keep = string_pull(layer, pts)
-        xy = pts[keep] * res + np.array([ox, oy])
+        # the pads' exact positions at both ends, their attach points (a free cell's centre
+        # reached by a certified leg, or the pad itself), the lattice path between
+        cx, cy = lat.cell_center(path[:, 0], path[:, 1])
+        centres = np.column_stack([np.atleast_1d(cx), np.atleast_1d(cy)])
+        head = [start, ts.attach[:2]]
+        tail = [tg.attach[:2], goal]
+        xy = _dedupe(np.vstack([np.asarray(head, float), centres, np.asarray(tail, float)]))
+        if len(xy) > 2:
+            ox, oy = lat.origin
+            xy = shorten_on_lattice(np.ascontiguousarray(xy), lat.blocked[L], float(ox),
+                                    float(oy), float(res))
         xy[0] = start
         xy[-1] = goal
         xy = _dedupe(xy)
