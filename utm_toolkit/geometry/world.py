@@ -181,8 +181,6 @@ class World:
                              f"finite altitudes, got {shown(self.levels)}")
         self.buildings = list(self.buildings)
         self.zones = list(self.zones)
-        self._idx: _Index | None = None
-        self._fcl: Any = None
 
     # ------------------------------------------------------------------ constructors
     @staticmethod
@@ -252,9 +250,10 @@ class World:
 
     # ------------------------------------------------------------------ queries
     def _index(self) -> _Index:
-        if self._idx is None:
-            self._idx = _Index(self.buildings)
-        return self._idx
+        """The spatial index of the buildings (derived data of this World)."""
+        from .derived import derived
+
+        return derived(self, "index", None, lambda: _Index(self.buildings))
 
     def distance(self, points: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
         """Signed 3D distance (m) of each point (N, 3) to the nearest building surface,
@@ -317,7 +316,10 @@ class World:
         """One python-fcl ``DynamicAABBTreeCollisionManager`` over all buildings (``fcl.Box``
         for boxes, ``fcl.Cylinder`` for cylinders, ``BVHModel`` for meshes); each object's
         user data is its building index."""
-        if self._fcl is None:
+        return self._fcl()[0]
+
+    def _fcl(self) -> tuple[Any, list[Any]]:
+        def build() -> tuple[Any, list[Any]]:
             import fcl
 
             objs = [_fcl_object(b) for b in self.buildings]
@@ -325,13 +327,15 @@ class World:
             if objs:
                 mgr.registerObjects(objs)
                 mgr.setup()
-            self._fcl = (mgr, objs)
-        return self._fcl[0]
+            return mgr, objs
+
+        from .derived import derived
+
+        return derived(self, "fcl", None, build)  # type: ignore[no-any-return]
 
     def fcl_objects(self) -> list[Any]:
         """The FCL collision objects, one per building, in building order."""
-        self.fcl_manager()
-        return list(self._fcl[1])
+        return list(self._fcl()[1])
 
     def distance_fcl(self, points: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
         """Signed point distances computed by FCL alone (slow reference path)."""

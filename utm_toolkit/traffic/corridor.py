@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -217,17 +218,11 @@ def _changes(lat: Lattice, corners: np.ndarray) -> np.ndarray:
     return out
 
 
-_VERTICAL: dict[tuple[Speeds, float, float], Leg] = {}
-
-
+@lru_cache(maxsize=4096)
 def _vertical_proto(speeds: Speeds, z0: float, z1: float) -> Leg:
-    """The vertical leg from (0, 0, z0) to (0, 0, z1), timed by the follower (cached: every
-    vertical move between two altitudes has the same timing)."""
-    key = (speeds, z0, z1)
-    leg = _VERTICAL.get(key)
-    if leg is None:
-        leg = _VERTICAL[key] = single_leg(np.array([[0.0, 0.0, z0], [0.0, 0.0, z1]]), speeds)
-    return leg
+    """The vertical leg from (0, 0, z0) to (0, 0, z1), timed by the follower (cached by
+    value: every vertical move between two altitudes has the same timing)."""
+    return single_leg(np.array([[0.0, 0.0, z0], [0.0, 0.0, z1]]), speeds)
 
 
 def heading_level(start: tuple[float, float], goal: tuple[float, float], n_levels: int) -> int:
