@@ -127,3 +127,105 @@ def test_clear_forgets_prepared_lattices() -> None:
     assert not grid.__dict__["_utm_derived"].get(ns)
     assert peek(grid, ns, ("x",)) is None
     assert isinstance(p, BasePlanner)
+
+
+# ---------------------------------------------------------------- the grid template's terminals
+def _lattice(occ: np.ndarray):  # type: ignore[no-untyped-def]
+    """The template's lattice of a one-level grid, restricted exactly where ``occ`` is (the
+    paper's protocol without inflation), and a problem on it."""
+    grid = OccupancyGrid(occ[None], 1.0, (0.0, 0.0), (30.0,))
+    prob = Problem((0.5, 0.5, 0.0), (occ.shape[1] - 0.5, occ.shape[0] - 0.5, 0.0), grid=grid)
+    lat = DijkstraGrid(paper_inflation=0).prepare(prob)
+    assert np.array_equal(lat.blocked[0].astype(bool), occ)
+    return lat, prob
+
+
+def _terminal(iy: int, ix: int, cost: float):  # type: ignore[no-untyped-def]
+    from utm_toolkit.planners.grid import Terminal
+
+    p = (ix + 0.5, iy + 0.5, 0.0)
+    return Terminal((0, iy, ix), cost, (p, (p[0], p[1], 30.0)))
+
+
+def _query(lat, prob, starts, goals):  # type: ignore[no-untyped-def]
+    import time
+
+    from utm_toolkit.planners.grid import GridQuery
+
+    return GridQuery(lat, prob, tuple(starts), tuple(goals), False, time.perf_counter() + 60)
+
+
+def test_grid_template_reaches_the_goal_from_any_start_terminal() -> None:
+    occ = np.zeros((20, 20), bool)
+    occ[4:7, 4:7] = True
+    occ[5, 5] = False  # a free cell walled in on every side
+    lat, prob = _lattice(occ)
+    # the cheapest start terminal is the walled-in cell; the other one connects
+    q = _query(lat, prob, [_terminal(5, 5, 0.5), _terminal(15, 2, 3.0)],
+               [_terminal(15, 17, 1.0)])
+    out = DijkstraGrid(paper_inflation=0).search(q)
+    assert out.status == SOLVED and (out.start, out.goal) == (1, 0)
+    assert np.allclose(out.points[0], (2.5, 15.5, 30.0))
+    assert np.allclose(out.points[-1], (17.5, 15.5, 30.0))
+    assert len(out.points) == 16  # straight along row 15: 15 moves of 1 m
+    # and the same walled-in cell as the only goal is a proof that no route exists
+    none = DijkstraGrid(paper_inflation=0).search(
+        _query(lat, prob, [_terminal(15, 2, 3.0)], [_terminal(5, 5, 0.5)]))
+    assert none.status == NO_PATH
+
+
+def _reference_cost(blocked: np.ndarray, starts, goals) -> float:  # type: ignore[no-untyped-def]
+    """Least leg + lattice + leg cost by scipy's Dijkstra on an explicit 8-connected graph
+    with a source joined to every start node and a sink to every goal node (by leg costs)."""
+    from scipy.sparse import lil_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    ny, nx = blocked.shape
+    n = ny * nx
+    g = lil_matrix((n + 2, n + 2))
+    for y in range(ny):
+        for x in range(nx):
+            if blocked[y, x]:
+                continue
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    y2, x2 = y + dy, x + dx
+                    if (dy or dx) and 0 <= y2 < ny and 0 <= x2 < nx and not blocked[y2, x2]:
+                        g[y * nx + x, y2 * nx + x2] = math.hypot(dx, dy)
+    for t in starts:
+        g[n, t.node[1] * nx + t.node[2]] = t.cost_m + 1e-300  # 0 would mean no edge
+    for t in goals:
+        g[t.node[1] * nx + t.node[2], n + 1] = t.cost_m + 1e-300
+    return float(dijkstra(g.tocsr(), indices=n)[n + 1])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_grid_template_minimises_over_terminals_and_their_costs(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    occ = rng.random((24, 24)) < 0.25
+    free = np.argwhere(~occ)
+    pick = free[rng.choice(len(free), 8, replace=False)]
+    # the first terminal of each end costs much more than the others: taking the first
+    # one (or ignoring the costs) gives a dearer route than the least-cost one
+    costs = [40.0, *rng.uniform(0.0, 6.0, 3)]
+    starts = [_terminal(int(y), int(x), c) for (y, x), c in zip(pick[:4], costs, strict=True)]
+    goals = [_terminal(int(y), int(x), c) for (y, x), c in zip(pick[4:], costs, strict=True)]
+    lat, prob = _lattice(occ)
+    out = DijkstraGrid(paper_inflation=0).search(_query(lat, prob, starts, goals))
+    ref = _reference_cost(occ, starts, goals)
+    if not math.isfinite(ref):
+        assert out.status == NO_PATH
+        return
+    assert out.status == SOLVED
+    pts = np.asarray(out.points)
+    cells = np.column_stack([np.floor(pts[:, 1]), np.floor(pts[:, 0])]).astype(int)
+    assert tuple(cells[0]) == starts[out.start].node[1:]
+    assert tuple(cells[-1]) == goals[out.goal].node[1:]
+    steps = np.abs(np.diff(cells, axis=0))
+    assert steps.max(initial=0) <= 1 and not occ[cells[:, 0], cells[:, 1]].any()
+    cost = starts[out.start].cost_m + route_length_2d(pts) + goals[out.goal].cost_m
+    assert cost == pytest.approx(ref, abs=1e-9)
+
+
+def route_length_2d(pts: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())

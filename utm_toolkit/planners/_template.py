@@ -9,7 +9,8 @@ Two complete, working examples of the planner contract (see README.md beside thi
 - :class:`DijkstraGrid`: a grid planner on the grid-planner base. The base rasterises the
   world, restricts the lattice by the margins, finds the ways on and off it and builds the
   route; the subclass supplies only :meth:`~DijkstraGrid.search`, here a plain Python
-  Dijkstra over 8-connected moves on one level (slow, but obviously right).
+  Dijkstra over 8-connected moves on one level (slow, but obviously right) from every start
+  terminal to every goal terminal, each at its leg's cost.
 
 Neither is registered by the toolkit. Register yours with an entry point in your package's
 pyproject (group ``utm_toolkit.planners``) or, in a notebook or a test, with
@@ -91,28 +92,42 @@ class DijkstraGrid(GridPlanner):
     def search(self, query: GridQuery) -> SearchOutcome:
         lat = query.lattice
         t0 = time.perf_counter()
-        (L, sy, sx), (_, gy, gx) = query.starts[0].node, query.goals[0].node
+        L = query.starts[0].node[0]  # a 2D query: every terminal is on this level
         blocked = lat.blocked[L]
         ny, nx = blocked.shape
         res = lat.grid.resolution
-        dist = {(sy, sx): 0.0}
+        # Every terminal counts, at its leg's cost: the point may join the lattice at several
+        # nodes (its own cell is restricted, or a leg to another node is shorter), and the
+        # best route may use any of them. Each start node is a source at its leg's cost.
+        dist: dict[tuple[int, int], float] = {}
+        source: dict[tuple[int, int], int] = {}  # the start terminal a source node is for
+        for i, t in enumerate(query.starts):
+            cell = (t.node[1], t.node[2])
+            if t.cost_m < dist.get(cell, math.inf):
+                dist[cell], source[cell] = t.cost_m, i
+        sink: dict[tuple[int, int], tuple[float, int]] = {}  # goal node: (leg cost, index)
+        for j, t in enumerate(query.goals):
+            cell = (t.node[1], t.node[2])
+            if t.cost_m < sink.get(cell, (math.inf, -1))[0]:
+                sink[cell] = (t.cost_m, j)
         parent: dict[tuple[int, int], tuple[int, int]] = {}
-        heap = [(0.0, sy, sx)]
+        heap = [(d, y, x) for (y, x), d in dist.items()]
+        heapq.heapify(heap)
         done: set[tuple[int, int]] = set()
+        # the best route so far: total cost (legs included), its goal node and terminal;
+        # one no shorter than query.bound is of no use to the base
+        best: tuple[float, tuple[int, int] | None, int] = (query.bound, None, -1)
         while heap:
             if time.perf_counter() > query.deadline:  # honour the time budget
                 return SearchOutcome(TIMEOUT, expansions=len(done))
             d, y, x = heapq.heappop(heap)
+            if d >= best[0]:
+                break  # costs are >= 0: nothing left in the heap can beat the best route
             if (y, x) in done:
                 continue
             done.add((y, x))
-            if (y, x) == (gy, gx):
-                cells = [(y, x)]
-                while cells[-1] in parent:
-                    cells.append(parent[cells[-1]])
-                path = np.array([(L, cy, cx) for cy, cx in reversed(cells)])
-                return SearchOutcome(SOLVED, self.cell_centres(lat, path), 0, 0, len(done),
-                                     (time.perf_counter() - t0) * 1e3)
+            if (y, x) in sink and d + sink[(y, x)][0] < best[0]:
+                best = (d + sink[(y, x)][0], (y, x), sink[(y, x)][1])
             for dy in (-1, 0, 1):
                 for dx in (-1, 0, 1):
                     y2, x2 = y + dy, x + dx
@@ -122,5 +137,16 @@ class DijkstraGrid(GridPlanner):
                             dist[(y2, x2)] = d2
                             parent[(y2, x2)] = (y, x)
                             heapq.heappush(heap, (d2, y2, x2))
-        return SearchOutcome(NO_PATH, expansions=len(done),
-                             search_ms=(time.perf_counter() - t0) * 1e3)
+        ms = (time.perf_counter() - t0) * 1e3
+        _, end, goal = best
+        if end is None:
+            return SearchOutcome(NO_PATH, expansions=len(done), search_ms=ms)
+        cells = [end]
+        while cells[-1] in parent:
+            cells.append(parent[cells[-1]])
+        # the chain ends at a source node that kept its leg's cost (a cheaper way there
+        # would have given it a parent)
+        cells.reverse()
+        path = np.array([(L, cy, cx) for cy, cx in cells])
+        return SearchOutcome(SOLVED, self.cell_centres(lat, path), source[cells[0]], goal,
+                             len(done), ms)
