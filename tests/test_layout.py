@@ -21,9 +21,11 @@ ROOT = Path(utm_toolkit.__file__).parent
 #: Rank of each part of the package: a part may import only parts of lower rank (and itself).
 #: ``<root>`` is the package ``__init__`` (its version and lazy export table).
 #: ``io`` (the input/output layer) sits just above the errors: every part reads through it.
+#: ``_registry`` (the one registry type of the extension points) sits on ``_plugins`` (safe
+#: entry-point loading) and the errors, below every part that keeps a registry.
 RANKS = {
     "errors": 0, "_version": 0, "_plugins": 0, "_lazy": 0, "_numba": 0,
-    "io": 1, "options": 1,
+    "io": 1, "options": 1, "_registry": 1,
     "<root>": 2, "geometry": 2, "dynamics": 2,
     "planners": 3, "control": 3,
     "sim": 4,

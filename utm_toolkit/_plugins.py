@@ -1,5 +1,6 @@
-"""Entry-point plugins, loaded safely: what the planner, world-loader and traffic-strategy
-registries share. A plugin that fails to import is reported, never fatal."""
+"""Entry-point plugins, loaded safely: the reading half of :mod:`._registry`, the one
+registry type of planners, world loaders and traffic strategies. A plugin that fails to
+import is reported, never fatal."""
 
 from __future__ import annotations
 

@@ -36,7 +36,8 @@ pad,helipad,-30,20,-20,30,2
 def test_builtins_in_matching_order_without_problems() -> None:
     reg = LoaderRegistry()
     assert [lo.name for lo in reg.loaders()][:3] == ["city", "sdf", "occupancy"]
-    assert all(e.distribution == "utm-toolkit" for e in reg.entries()[:3])
+    assert all(e.distribution == "utm-toolkit" and e.builtin
+               for e in list(reg.entries().values())[:3])
     assert reg.problems() == ()
 
 
@@ -190,8 +191,8 @@ def test_names_are_unique_unless_replaced_in_place() -> None:
     reg.register(Bigger(), replace=True)
     assert [lo.name for lo in reg.loaders()].count("tiny") == 1
     assert reg.load_world("tiny:").buildings[0].mesh.extents[0] == pytest.approx(100.0)
-    with pytest.raises(InputError, match="is not a world loader"):
-        reg.register(object())  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="as a world loader: needs a non-empty str `name`"):
+        reg.register(object())
     with pytest.raises(InputError, match="unknown world loader 'nope'"):
         reg.unregister("nope")
 
@@ -232,7 +233,7 @@ def test_entry_point_loaders_load_lazily_and_broken_ones_are_reported(
     reg = LoaderRegistry()
     w = reg.load_world(f)  # first use loads the entry points
     assert len(w.buildings) == 3
-    by_name = {e.loader.name: e.distribution for e in reg.entries()}
+    by_name = {e.loader.name: e.distribution for e in reg.entries().values()}
     assert by_name["boxes-csv"] == "fake-world-loaders"
     assert by_name["sdf"] == "utm-toolkit"  # a plugin cannot shadow a built-in name
     reasons = {p.entry_point.split(" =")[0]: p.reason for p in reg.problems()}
@@ -242,8 +243,9 @@ def test_entry_point_loaders_load_lazily_and_broken_ones_are_reported(
     assert "already registered" in reasons["shadow"]
     # the built-ins are unaffected by the broken entries
     assert len(reg.load_world(str(paper_world_path())).buildings) == 54
-    # a registry without the group ignores the plugins
-    assert "boxes-csv" not in [lo.name for lo in LoaderRegistry(group=None).loaders()]
+    assert {p.cause for p in reg.problems()} == {"import", "invalid", "duplicate"}
+    # a registry without the group has neither plugins nor built-ins
+    assert LoaderRegistry(group=None).loaders() == ()
 
 
 def test_source_needs_a_world_or_a_grid() -> None:

@@ -50,7 +50,7 @@ class Staggered(strategies.BaseStrategy):
 def test_a_registered_strategy_plugs_in(world) -> None:  # type: ignore[no-untyped-def]
     strategies.register(Staggered)
     try:
-        assert strategies.available()["staggered"].provider == "register()"
+        assert strategies.available()["staggered"].distribution == "(in-process)"
         res = plan_traffic(world, random_demand(8, 12, 60.0), "staggered",
                            strategy_options={"gap": "200"}, intents=False)
         deps = sorted(f.departure_s for f in res.accepted)
@@ -61,9 +61,29 @@ def test_a_registered_strategy_plugs_in(world) -> None:  # type: ignore[no-untyp
         with pytest.raises(InputError, match="'gap' of strategy 'staggered': -1.0 is below"):
             strategies.make_strategy("staggered", gap=-1)
     finally:
-        strategies._REGISTERED.pop("staggered", None)
-    with pytest.raises(InputError, match="not a strategy class"):
+        strategies.unregister("staggered")
+    assert "staggered" not in strategies.available()
+    with pytest.raises(InputError, match="as a traffic strategy: object has no str .name."):
         strategies.register(object)
+    with pytest.raises(InputError, match="has no `plan` method"):
+        strategies.register(type("NoPlan", (), {"name": "noplan", "options": ()}))
+
+
+def test_a_builtin_is_never_overridden_silently() -> None:
+    class Impostor(Staggered):
+        name: ClassVar[str] = "deconflict"
+
+    with pytest.raises(InputError, match="'deconflict' is already registered .by utm-toolkit"):
+        strategies.register(Impostor)
+    assert strategies.available()["deconflict"].cls is strategies.DeconflictStrategy
+    strategies.register(Impostor, replace=True)
+    try:
+        assert strategies.available()["deconflict"].cls is Impostor
+        assert list(strategies.available())[:3] == ["none", "layers", "deconflict"]
+        assert isinstance(strategies.make_strategy("deconflict"), Impostor)
+    finally:
+        strategies.unregister("deconflict")  # the built-in comes back
+    assert strategies.available()["deconflict"].cls is strategies.DeconflictStrategy
 
 
 def test_search_intervals_contain_every_sampled_conflict() -> None:

@@ -114,11 +114,12 @@ def _options(items: list[str]) -> dict[str, Any]:
 def _list_strategies() -> int:
     from ..traffic.strategies import available, registry_problems
 
-    for name, e in sorted(available().items()):
+    for name, e in available().items():
         summary = getattr(e.cls, "summary", "")
-        print(f"{name:<12} {e.provider:<14} {summary}")
+        print(f"{name:<12} {f'{e.distribution} {e.version}'.strip():<18} {summary}")
     for prob in registry_problems():
-        print(f"skipped: {prob}", file=sys.stderr)
+        print(f"skipped {prob.entry_point} from {prob.distribution}: {prob.reason}",
+              file=sys.stderr)
     return 0
 
 

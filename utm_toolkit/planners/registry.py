@@ -1,11 +1,12 @@
-"""The planner registry: entry points of group ``utm_toolkit.planners`` plus in-process
-registrations (pluggy's registry-object idea).
+"""The planner registry: an instance of the toolkit's one registry type
+(:class:`utm_toolkit._registry.Registry`) for the entry-point group ``utm_toolkit.planners``.
 
-Built-in planners register through the same entry-point group in our own pyproject; a
-third-party package does the same in its own. Tests and notebooks call
-``registry.register(MyPlanner)`` instead of installing anything. A broken entry (import
-error, not a planner class, duplicate name) is recorded in :meth:`PlannerRegistry.problems`
-and skipped; it never prevents the others from loading.
+Built-in planners register through that group in our own pyproject; a third-party package
+does the same in its own. Tests and notebooks call ``registry.register(MyPlanner)`` instead
+of installing anything (``replace=True`` or ``registry.replace(cls)`` to take over a name,
+``unregister(name)`` to remove one). A broken entry (import error, not a planner class, a
+taken name) is recorded in :meth:`PlannerRegistry.problems` and skipped; it never prevents
+the others from loading.
 
 An entry point may name a planner class, or a zero-argument callable returning a list of
 planner classes (``utm_toolkit.planners.ompl_rrt:available_planners`` uses that, so OMPL
@@ -14,179 +15,67 @@ planners are registered only when ``ompl`` imports).
 
 from __future__ import annotations
 
-import threading
-from dataclasses import dataclass
+from collections.abc import Iterable
 from typing import Any
 
-from ..errors import InputError, unknown_name
+from .._registry import LOCAL, Entry, Registry, RegistryProblem, class_problem
 from .base import Planner, PlannerSpecs
 
 GROUP = "utm_toolkit.planners"
-#: The distribution name shown for planners registered in-process.
-LOCAL = "(registered in-process)"
+#: The planners our own pyproject declares one by one (OMPL's come from a provider).
+BUILTINS = ("astar2d", "astar3d")
+
+__all__ = ["BUILTINS", "GROUP", "LOCAL", "PlannerEntry", "PlannerRegistry", "RegistryProblem",
+           "available", "get_planner_class", "make_planner", "planner_class_problem",
+           "registry", "registry_problems"]
 
 
-@dataclass(frozen=True)
-class PlannerEntry:
+class PlannerEntry(Entry):
     """A registered planner: its class and where it came from."""
 
-    name: str
-    cls: type[Planner]
-    distribution: str
-    version: str
-    entry_point: str
+    @property
+    def cls(self) -> type[Planner]:
+        return self.obj  # type: ignore[no-any-return]
 
     @property
     def specs(self) -> PlannerSpecs:
         return self.cls.specs
 
 
-@dataclass(frozen=True)
-class RegistryProblem:
-    """An entry point that could not be used, and why."""
-
-    entry_point: str
-    distribution: str
-    reason: str
-
-
 def planner_class_problem(obj: Any) -> str | None:
     """Why ``obj`` is not a planner class (None when it is one)."""
-    if not isinstance(obj, type):
-        return f"{obj!r} is not a class"
-    name = getattr(obj, "name", None)
-    if not isinstance(name, str) or not name:
-        return f"{obj.__name__} has no str `name`"
-    if not isinstance(getattr(obj, "options", None), tuple):
-        return f"{obj.__name__} has no tuple `options`"
-    if not isinstance(getattr(obj, "specs", None), PlannerSpecs):
-        return f"{obj.__name__} declares no `specs` (a PlannerSpecs)"
-    for meth in ("prepare", "plan", "clear"):
-        if not callable(getattr(obj, meth, None)):
-            return f"{obj.__name__} has no `{meth}` method"
-    return None
+    return class_problem(obj, {"options": tuple, "specs": PlannerSpecs},
+                         ("prepare", "plan", "clear"))
 
 
-class PlannerRegistry:
-    """Planners by name: entry points (loaded on first use) and in-process registrations."""
+def _planner_classes(obj: Any) -> Iterable[Any]:
+    """A class stands for itself; another callable is a provider of classes."""
+    if isinstance(obj, type) or not callable(obj):
+        return [obj]
+    return list(obj())
+
+
+def _forget_derived() -> None:
+    # the classes behind the names may change: what they prepared must not be reused
+    from ..geometry.derived import clear
+
+    clear()
+
+
+class PlannerRegistry(Registry[PlannerEntry]):
+    """Planners by name: entry points (loaded on first use) and in-process registrations.
+
+    Parameters
+    ----------
+    group
+        The entry-point group (another one gives a registry without the built-ins).
+    """
 
     def __init__(self, group: str = GROUP) -> None:
-        self.group = group
-        self._lock = threading.RLock()
-        self._entries: dict[str, PlannerEntry] | None = None
-        self._problems: list[RegistryProblem] = []
-        self._local: dict[str, PlannerEntry] = {}
-
-    # ------------------------------------------------------------------ registering
-    def register(self, cls: type, name: str | None = None, *, replace: bool = False) -> type:
-        """Register ``cls`` (a planner class) under ``name`` (default ``cls.name``).
-
-        Usable as a decorator. Raises InputError for a class that is not a planner or a
-        name already taken (unless ``replace``).
-        """
-        why = planner_class_problem(cls)
-        if why is not None:
-            raise InputError(f"cannot register planner: {why}")
-        key = name or cls.name  # type: ignore[attr-defined]
-        with self._lock:
-            if not replace and key in self._all():
-                raise InputError(f"planner name {key!r} is already registered (by "
-                                 f"{self._all()[key].distribution}); pass replace=True")
-            self._local[key] = PlannerEntry(key, cls, LOCAL, "",
-                                            f"{cls.__module__}.{cls.__qualname__}")
-        return cls
-
-    def unregister(self, name: str) -> None:
-        """Remove an in-process registration (entry points stay)."""
-        with self._lock:
-            if name not in self._local:
-                raise unknown_name("in-process planner", name, list(self._local))
-            del self._local[name]
-
-    def reload(self) -> None:
-        """Read the entry points again (after installing a plugin in-process) and forget
-        every planner's prepared data, since the classes behind the names may change."""
-        from ..geometry.derived import clear
-
-        with self._lock:
-            self._entries = None
-            self._problems = []
-        clear()
-
-    # ------------------------------------------------------------------ queries
-    def entries(self) -> dict[str, PlannerEntry]:
-        """Registered planners by name (entry points first, then in-process ones)."""
-        return dict(self._all())
-
-    def problems(self) -> tuple[RegistryProblem, ...]:
-        """Entry points that were skipped, with the reason."""
-        self._all()
-        return tuple(self._problems)
-
-    def get(self, name: str) -> PlannerEntry:
-        """The entry registered under ``name``; an error listing valid names otherwise."""
-        entries = self._all()
-        if name not in entries:
-            raise unknown_name("planner", name, list(entries))
-        return entries[name]
-
-    def make(self, name: str, **options: Any) -> Planner:
-        """A new instance of planner ``name`` with validated options."""
-        return self.get(name).cls(**options)
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._all()
-
-    # ------------------------------------------------------------------ loading
-    def _all(self) -> dict[str, PlannerEntry]:
-        with self._lock:
-            if self._entries is None:
-                self._entries, self._problems = self._load_entry_points()
-            out = dict(self._entries)
-            for k, e in self._local.items():
-                out[k] = e  # an in-process registration may replace a name on purpose
-            return out
-
-    def _load_entry_points(self) -> tuple[dict[str, PlannerEntry], list[RegistryProblem]]:
-        from .._plugins import entry_points
-
-        entries: dict[str, PlannerEntry] = {}
-        problems: list[RegistryProblem] = []
-        for ep in entry_points(self.group):
-            if ep.error is not None:
-                problems.append(RegistryProblem(ep.label, ep.distribution, ep.error))
-                continue
-            classes: list[Any]
-            if isinstance(ep.obj, type):
-                classes = [ep.obj]
-            elif callable(ep.obj):
-                try:
-                    classes = list(ep.obj())
-                except Exception as exc:
-                    problems.append(RegistryProblem(
-                        ep.label, ep.distribution,
-                        f"provider failed: {type(exc).__name__}: {exc}"))
-                    continue
-            else:
-                problems.append(RegistryProblem(ep.label, ep.distribution,
-                                                f"{ep.obj!r} is not a planner class"))
-                continue
-            for cls in classes:
-                why = planner_class_problem(cls)
-                if why is not None:
-                    problems.append(RegistryProblem(ep.label, ep.distribution,
-                                                    f"not a planner: {why}"))
-                    continue
-                name = cls.name
-                if name != ep.name and len(classes) == 1:
-                    name = ep.name  # the entry-point name is the public one
-                if name in entries:
-                    problems.append(RegistryProblem(
-                        ep.label, ep.distribution, f"duplicate planner name {name!r} (already "
-                        f"provided by {entries[name].distribution}); skipped"))
-                    continue
-                entries[name] = PlannerEntry(name, cls, ep.distribution, ep.version, ep.label)
-        return entries, problems
+        super().__init__("planner", group, PlannerEntry, check=planner_class_problem,
+                         expand=_planner_classes,
+                         builtins=BUILTINS if group == GROUP else (),
+                         on_reload=(_forget_derived,))
 
 
 #: The process-wide registry the CLI, :func:`utm_toolkit.plan` and ``compare`` use.

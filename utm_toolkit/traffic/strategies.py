@@ -4,7 +4,10 @@ A strategy is a class with a ``name``, a tuple of :class:`StrategyOption` and
 ``plan(context, requests) -> list[FlightOutcome]``, constructed with its options as keyword
 arguments. Strategies register through the entry-point group
 ``utm_toolkit.traffic_strategies`` (ours are declared in this project's pyproject, a plugin
-declares its own) or in-process with :func:`register`.
+declares its own) or in-process with :func:`register` (``replace=True`` to take over a taken
+name, :func:`unregister` to remove one); :data:`registry` is an instance of the toolkit's
+one registry type. ``README.md`` beside this file says how to write one; ``_template.py``
+is a complete example to copy.
 
 Built in:
 
@@ -23,11 +26,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
-from functools import lru_cache
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
-from ..errors import InputError, unknown_name
+from .._registry import Entry, Registry, RegistryProblem, class_problem
 from ..options import Option, configure
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -35,6 +36,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .demand import FlightRequest
 
 GROUP = "utm_toolkit.traffic_strategies"
+#: The strategies our own pyproject declares, in the order they are listed.
+BUILTINS = ("none", "layers", "deconflict")
 
 
 #: Strategy options are the toolkit's typed options (validated the same way as planners').
@@ -58,6 +61,9 @@ class BaseStrategy:
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
     options: ClassVar[tuple[StrategyOption, ...]] = ()
+    #: Whether the accepted trajectories keep the separation pairwise (the contract tests
+    #: check it with an independent closest-approach computation).
+    separates: ClassVar[bool] = False
 
     def __init__(self, **opts: Any) -> None:
         self.config = configure(self.options, opts, f"strategy {self.name!r}")
@@ -121,6 +127,7 @@ class DeconflictStrategy(BaseStrategy):
     name: ClassVar[str] = "deconflict"
     summary: ClassVar[str] = ("strategic deconfliction: SIPP against reservations in "
                               "priority then first-come order (delay, level, detour, hover)")
+    separates: ClassVar[bool] = True
     options: ClassVar[tuple[StrategyOption, ...]] = (
         StrategyOption("ground_delay", bool, True, "allow waiting on the ground before take-off"),
         StrategyOption("hover", bool, True, "allow waiting in the air at a leg end"),
@@ -195,79 +202,64 @@ def _no_hover(plan: Any) -> Any:
 
 
 # ----------------------------------------------------------------------------- registry
-_BUILTIN: tuple[type[BaseStrategy], ...] = (NoneStrategy, LayersStrategy, DeconflictStrategy)
-_REGISTERED: dict[str, Any] = {}
+class StrategyEntry(Entry):
+    """A registered strategy class and the distribution that provided it."""
+
+    @property
+    def cls(self) -> type[Strategy]:
+        return self.obj  # type: ignore[no-any-return]
 
 
-@dataclass(frozen=True)
-class StrategyEntry:
-    """A registered strategy and who provided it."""
-
-    name: str
-    cls: Any
-    provider: str
+def strategy_class_problem(obj: Any) -> str | None:
+    """Why ``obj`` is not a strategy class (None when it is one)."""
+    return class_problem(obj, {"options": tuple}, ("plan",))
 
 
-def _is_strategy(obj: Any) -> bool:
-    name = getattr(obj, "name", None)
-    return (isinstance(obj, type) and isinstance(name, str) and bool(name)
-            and isinstance(getattr(obj, "options", None), tuple)
-            and callable(getattr(obj, "plan", None)))
+class StrategyRegistry(Registry[StrategyEntry]):
+    """Traffic strategies by name: an instance of the toolkit's one registry type.
+
+    Parameters
+    ----------
+    group
+        The entry-point group (another one gives a registry without the built-ins).
+    """
+
+    def __init__(self, group: str = GROUP) -> None:
+        super().__init__("traffic strategy", group, StrategyEntry, check=strategy_class_problem,
+                         builtins=BUILTINS if group == GROUP else ())
 
 
-@lru_cache(maxsize=1)
-def _from_entry_points() -> tuple[dict[str, StrategyEntry], tuple[str, ...]]:
-    from .._plugins import entry_points
-
-    found: dict[str, StrategyEntry] = {}
-    problems: list[str] = []
-    for ep in entry_points(GROUP):
-        where = f"{ep.label} ({ep.distribution})"
-        if ep.error is not None:
-            problems.append(f"{where}: {ep.error}")
-        elif not _is_strategy(ep.obj):
-            problems.append(f"{where}: not a strategy class (needs str `name`, tuple "
-                            "`options`, `plan`)")
-        elif ep.name in found:
-            problems.append(f"{where}: duplicate name; skipped")
-        else:
-            found[ep.name] = StrategyEntry(ep.name, ep.obj, ep.distribution)
-    return found, tuple(problems)
+#: The process-wide registry ``plan_traffic``, ``utm traffic`` and studies use.
+registry = StrategyRegistry()
 
 
-def register(cls: Any, name: str | None = None) -> Any:
+def register(cls: Any, name: str | None = None, *, replace: bool = False) -> Any:
     """Register a strategy class in this process (also usable as a class decorator).
 
     Raises
     ------
     InputError
-        When ``cls`` lacks ``name``/``options``/``plan``.
+        When ``cls`` lacks ``name``/``options``/``plan``, or its name is taken (a built-in's
+        too) and ``replace`` is false.
     """
-    if not _is_strategy(cls):
-        raise InputError(f"{cls!r} is not a strategy class (needs str `name`, tuple "
-                         "`options`, `plan`)")
-    _REGISTERED[name or cls.name] = cls
-    return cls
+    return registry.register(cls, name, replace=replace)
+
+
+def unregister(name: str) -> None:
+    """Remove the strategy registered under ``name`` (see :meth:`Registry.unregister`)."""
+    registry.unregister(name)
 
 
 def available() -> dict[str, StrategyEntry]:
-    """Strategies by name: built-ins, entry points, then in-process registrations."""
-    out = {c.name: StrategyEntry(c.name, c, "utm-toolkit") for c in _BUILTIN}
-    for k, e in _from_entry_points()[0].items():
-        out.setdefault(k, e)
-    for k, c in _REGISTERED.items():
-        out[k] = StrategyEntry(k, c, "register()")
-    return out
+    """Strategies by name: entry points (ours first), then in-process registrations."""
+    return registry.entries()
 
 
-def registry_problems() -> tuple[str, ...]:
+def registry_problems() -> tuple[RegistryProblem, ...]:
     """Entry points that could not be used, and why."""
-    return _from_entry_points()[1]
+    return registry.problems()
 
 
 def make_strategy(name: str, **options: Any) -> Strategy:
     """Instantiate the strategy ``name`` with validated options."""
-    entries = available()
-    if name not in entries:
-        raise unknown_name("traffic strategy", name, list(entries))
-    return entries[name].cls(**options)  # type: ignore[no-any-return]
+    return registry.make(name, **options)

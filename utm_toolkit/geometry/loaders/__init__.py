@@ -18,22 +18,23 @@ Built-in loaders, tried in this order (the first whose ``matches`` is true loads
 - ``geoparquet``: a GeoParquet file in the Overture Maps buildings schema
   (:mod:`.geoparquet`).
 
-Other loaders come after them: registered in-process with ``registry.register(loader)``,
-or from another installed package through the entry-point group ``utm_toolkit.world_loaders``
-(loaded on first use; a broken entry point is recorded in :meth:`LoaderRegistry.problems`
-and skipped, never fatal). A loader cannot take over a built-in's sources or name unless it
-is registered with ``replace=True`` under that name. ``README.md`` beside this file says how
+The built-ins are entry points of the group ``utm_toolkit.world_loaders`` in our own
+pyproject, read on first use like any other package's. Other loaders come after them: from
+another installed package through the same group (a broken entry point is recorded in
+:meth:`LoaderRegistry.problems` and skipped, never fatal), or registered in-process with
+``registry.register(loader)``. A loader cannot take over a built-in's sources or name
+unless it replaces it explicitly (``registry.replace(loader)`` or ``replace=True``): it
+then takes the built-in's place in the order. ``README.md`` beside this file says how
 to write one; ``_template.py`` is a complete example to copy.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from importlib import import_module
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
+from ..._registry import Entry, Registry, RegistryProblem
 from ...errors import InputError, WorldError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -42,9 +43,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: The entry-point group other packages register loaders in.
 GROUP = "utm_toolkit.world_loaders"
-#: The built-in loaders (``module:class`` in this package), in matching order.
-BUILTINS = ("city:CityLoader", "sdf:SdfLoader", "occupancy:OccupancyLoader", "osm:OsmLoader",
-            "geojson:GeoJsonLoader", "geoparquet:GeoParquetLoader")
+#: The built-in loaders (entry points of our own pyproject), in matching order.
+BUILTINS = ("city", "sdf", "occupancy", "osm", "geojson", "geoparquet")
 
 
 @dataclass(frozen=True)
@@ -125,25 +125,23 @@ class WorldLoader(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class LoaderEntry:
-    """A registered loader and where it came from."""
+class LoaderEntry(Entry):
+    """A registered loader and where it came from (``distribution`` is ``utm-toolkit`` for
+    the built-ins)."""
 
-    loader: WorldLoader
-    distribution: str  # "utm-toolkit" for the built-ins, "(in-process)" for register()
+    @property
+    def loader(self) -> WorldLoader:
+        return self.obj  # type: ignore[no-any-return]
 
 
-@dataclass(frozen=True)
-class LoaderProblem:
-    """A loader that could not be used, and why."""
-
-    entry_point: str
-    distribution: str
-    reason: str
+#: A loader that could not be used, and why (the registries' one problem type).
+LoaderProblem = RegistryProblem
 
 
 def _loader_issue(obj: Any) -> str | None:
     """Why ``obj`` is not a loader instance, or None when it is one."""
+    if isinstance(obj, type):
+        return f"{obj.__name__} is a class; register an instance ({obj.__name__}())"
     for attr in ("name", "summary"):
         if not isinstance(getattr(obj, attr, None), str) or not getattr(obj, attr):
             return f"needs a non-empty str `{attr}`"
@@ -153,118 +151,51 @@ def _loader_issue(obj: Any) -> str | None:
     return None
 
 
+def _instances(obj: Any) -> list[Any]:
+    """An entry point names a loader class (made with no arguments) or an instance."""
+    return [obj() if isinstance(obj, type) else obj]
+
+
 _OPTION_NAMES = tuple(f.name for f in fields(LoadOptions))
 
 
-class LoaderRegistry:
-    """Loaders by name, tried in registration order; see the module docstring.
+class LoaderRegistry(Registry[LoaderEntry]):
+    """Loaders by name, tried in order (see the module docstring); an instance of the
+    toolkit's one registry type.
 
     Parameters
     ----------
-    builtins
-        ``module:class`` of the built-in loaders in this package (instantiated on first use).
     group
-        Entry-point group to load plugins from on first use; None for none.
+        Entry-point group the loaders (built-ins included) come from on first use; None
+        for a registry of in-process registrations only.
     """
 
-    def __init__(self, builtins: Sequence[str] = BUILTINS, group: str | None = GROUP) -> None:
-        self._builtins = tuple(builtins)
-        self._group = group
-        self._entries: list[LoaderEntry] = []
-        self._problems: list[LoaderProblem] = []
-        self._ready = False
-
-    # ------------------------------------------------------------------ registration
-    def _ensure(self) -> None:
-        # Built-ins and plugins import on first use, so importing the registry stays light.
-        if self._ready:
-            return
-        self._ready = True
-        for spec in self._builtins:
-            mod, _, attr = spec.partition(":")
-            cls = getattr(import_module(f"{__name__}.{mod}"), attr)
-            self._add(LoaderEntry(cls(), "utm-toolkit"), replace=False)
-        if self._group is not None:
-            self._load_entry_points(self._group)
-
-    def _load_entry_points(self, group: str) -> None:
-        from ..._plugins import entry_points
-
-        for ep in entry_points(group):
-            if ep.error is not None:
-                self._problems.append(LoaderProblem(ep.label, ep.distribution, ep.error))
-                continue
-            try:
-                # An entry point names a loader class (made with no arguments) or an instance.
-                loader = ep.obj() if isinstance(ep.obj, type) else ep.obj
-            except Exception as exc:  # a plugin's failure must not break the others
-                self._problems.append(LoaderProblem(
-                    ep.label, ep.distribution, f"construction failed: {type(exc).__name__}: "
-                    f"{exc}"))
-                continue
-            issue = _loader_issue(loader)
-            if issue is not None:
-                self._problems.append(LoaderProblem(ep.label, ep.distribution,
-                                                    f"not a world loader ({issue})"))
-                continue
-            try:
-                self._add(LoaderEntry(loader, ep.distribution), replace=False)
-            except InputError as exc:
-                self._problems.append(LoaderProblem(ep.label, ep.distribution,
-                                                    f"{exc}; skipped"))
-
-    def _add(self, entry: LoaderEntry, replace: bool) -> None:
-        name = entry.loader.name
-        for i, e in enumerate(self._entries):
-            if e.loader.name == name:
-                if not replace:
-                    raise InputError(f"world loader {name!r} is already registered (by "
-                                     f"{e.distribution}); pass replace=True to replace it")
-                self._entries[i] = entry  # same place in the matching order
-                return
-        self._entries.append(entry)
-
-    def register(self, loader: WorldLoader, replace: bool = False) -> WorldLoader:
-        """Add ``loader`` (an instance) after the loaders already registered; returns it.
-
-        Raises
-        ------
-        InputError
-            ``loader`` lacks ``name``/``summary``/``matches``/``load``, or its name is taken
-            and ``replace`` is false.
-        """
-        issue = _loader_issue(loader)
-        if issue is not None:
-            raise InputError(f"{loader!r} is not a world loader ({issue})")
-        self._ensure()
-        self._add(LoaderEntry(loader, "(in-process)"), replace)
-        return loader
-
-    def unregister(self, name: str) -> None:
-        """Remove the loader called ``name`` (an error naming the known ones otherwise)."""
-        self._ensure()
-        for i, e in enumerate(self._entries):
-            if e.loader.name == name:
-                del self._entries[i]
-                return
-        from ...errors import unknown_name
-
-        raise unknown_name("world loader", name, [e.loader.name for e in self._entries])
+    def __init__(self, group: str | None = GROUP) -> None:
+        super().__init__("world loader", group, LoaderEntry, check=_loader_issue,
+                         expand=_instances, builtins=BUILTINS if group == GROUP else (),
+                         entry_point_names=False)
 
     # ------------------------------------------------------------------ queries
-    def entries(self) -> tuple[LoaderEntry, ...]:
-        """The registered loaders with their distributions, in matching order."""
-        self._ensure()
-        return tuple(self._entries)
-
     def loaders(self) -> tuple[WorldLoader, ...]:
         """The registered loaders, in matching order."""
-        return tuple(e.loader for e in self.entries())
+        return tuple(e.loader for e in self.entries().values())
 
-    def problems(self) -> tuple[LoaderProblem, ...]:
-        """Entry points (and loaders whose ``matches`` raised) that were skipped, and why."""
-        self._ensure()
-        return tuple(self._problems)
+    def _entry_for(self, s: str) -> LoaderEntry:
+        entries = self.entries()
+        for e in entries.values():
+            try:
+                if e.loader.matches(s):
+                    return e
+            except Exception as exc:  # a plugin's bug must not hide the other loaders
+                self.note(RegistryProblem(e.name, e.distribution,
+                                          f"matches() raised {type(exc).__name__}: {exc}",
+                                          "runtime"))
+        kinds = "; ".join(e.loader.summary for e in entries.values())
+        why = "no such file or directory" if not os.path.exists(s) else "not understood"
+        problems = self.problems()
+        skipped = (f" ({len(problems)} loader(s) skipped: "
+                   + ", ".join(p.entry_point for p in problems) + ")" if problems else "")
+        raise WorldError(f"world source {s!r}: {why}; expected {kinds}{skipped}")
 
     def loader_for(self, src: str | os.PathLike[str]) -> WorldLoader:
         """The first loader that matches ``src``.
@@ -274,22 +205,7 @@ class LoaderRegistry:
         WorldError
             One line naming the source and listing the kinds of source the loaders read.
         """
-        s = os.fspath(src)
-        for e in self.entries():
-            try:
-                if e.loader.matches(s):
-                    return e.loader
-            except Exception as exc:  # a plugin's bug must not hide the other loaders
-                problem = LoaderProblem(e.loader.name, e.distribution,
-                                        f"matches() raised {type(exc).__name__}: {exc}")
-                if problem not in self._problems:
-                    self._problems.append(problem)
-        kinds = "; ".join(e.loader.summary for e in self._entries)
-        why = "no such file or directory" if not os.path.exists(s) else "not understood"
-        skipped = (f" ({len(self._problems)} loader(s) skipped: "
-                   + ", ".join(p.entry_point for p in self._problems) + ")"
-                   if self._problems else "")
-        raise WorldError(f"world source {s!r}: {why}; expected {kinds}{skipped}")
+        return self._entry_for(os.fspath(src)).loader
 
     def load_source(self, src: str | os.PathLike[str], **options: Any) -> Source:
         """Load ``src`` with the loader that matches it.
@@ -311,13 +227,13 @@ class LoaderRegistry:
             raise InputError(f"world load option {unknown[0]!r} unknown; expected one of: "
                              + ", ".join(_OPTION_NAMES))
         s = os.fspath(src)
-        loader = self.loader_for(s)
-        out = loader.load(s, LoadOptions(**options))
+        entry = self._entry_for(s)
+        out = entry.loader.load(s, LoadOptions(**options))
         if not isinstance(out, Source):
-            raise WorldError(f"world source {s!r}: loader {loader.name!r} returned "
+            raise WorldError(f"world source {s!r}: loader {entry.name!r} returned "
                              f"{type(out).__name__}, expected a Source")
-        if out.loader != loader.name:
-            out = Source(out.world, out.grid, out.name, loader.name)
+        if out.loader != entry.name:
+            out = Source(out.world, out.grid, out.name, entry.name)
         return out
 
     def load_world(self, src: str | os.PathLike[str], **options: Any) -> World:
