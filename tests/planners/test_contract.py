@@ -1,28 +1,35 @@
-"""The planner contract, checked for every planner in the registry (built-in, OMPL, plugins).
+"""The planner contract, checked for every planner in the registry (built-in, OMPL, plugins)
+and for the two templates of ``planners/_template.py`` (registered in-process here).
 
 Each planner gets the same box worlds (a World; grid planners rasterise it themselves):
 a solvable one, and one whose goal is walled in up to the ceiling. What is expected of a
 planner comes from its declared :class:`PlannerSpecs` (completeness, determinism), not from a
-list of names here. Routes are checked with python-fcl objects built in this file, not with
+list of names here: a planner that promises no completeness (``complete="none"``, such as the
+straight-route template) is held to the solvable world without the wall, whose straight
+route is free. Routes are checked with python-fcl objects built in this file, not with
 the toolkit's own clearance code.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from functools import cache, lru_cache
 
 import numpy as np
 import pytest
 
+from tests.contract import bad_values, fcl_clearance, registered
 from utm_toolkit.errors import InputError, UnknownNameError
 from utm_toolkit.geometry.derived import clear as clear_derived
 from utm_toolkit.geometry.world import World
+from utm_toolkit.planners._template import DijkstraGrid, DirectRoute
 from utm_toolkit.planners.base import NO_PATH, SOLVED, TIMEOUT, PlannerSpecs, PlanResult, Problem
-from utm_toolkit.planners.registry import available
+from utm_toolkit.planners.registry import available, registry
 from utm_toolkit.planners.run import plan
 
-NAMES = sorted(available())
+TEMPLATES = (DirectRoute, DijkstraGrid)
+NAMES = sorted({*available(), *(c.name for c in TEMPLATES)})
 MARGIN = 2.0
 BOUNDS = (0.0, 0.0, 0.0, 100.0, 100.0, 60.0)
 LEVELS = (20.0, 40.0)
@@ -30,10 +37,28 @@ START = (10.0, 20.0, 0.0)
 GOAL = (85.0, 50.0, 0.0)
 
 
+@pytest.fixture(autouse=True)
+def _templates_registered() -> Iterator[None]:
+    yield from registered(registry, TEMPLATES)
+
+
 @lru_cache(maxsize=1)
 def solvable_world() -> World:
     # A wall between start and goal, open to the north (and below the ceiling).
     return World.from_boxes(SOLVABLE_BOXES, bounds=BOUNDS, levels=LEVELS)
+
+
+@lru_cache(maxsize=1)
+def open_world() -> World:
+    # The same without the wall: the straight route at any level is free.
+    return World.from_boxes(OPEN_BOXES, bounds=BOUNDS, levels=LEVELS)
+
+
+def world_for(name: str) -> tuple[World, list[tuple[float, ...]]]:
+    """The solvable world planner ``name`` is held to (by its specs), and its boxes."""
+    if available()[name].cls.specs.complete == "none":
+        return open_world(), OPEN_BOXES
+    return solvable_world(), SOLVABLE_BOXES
 
 
 @lru_cache(maxsize=1)
@@ -53,37 +78,11 @@ def problem(world: World, seed: int = 3, budget: float = 3.0) -> Problem:
 def solved(name: str) -> PlanResult:
     # a generous cap: the optimising planners stop on their work budget well before it
     # (AORRTC in about 0.7 s here), and a loaded CI machine must not turn that into a timeout
-    return plan(problem(solvable_world(), budget=60.0), name)
-
-
-def fcl_clearance(boxes: list[tuple[float, ...]], route: np.ndarray) -> float:
-    """Minimum distance (m) of a polyline to axis-aligned boxes (xmin, ymin, zmin, xmax, ymax,
-    zmax), with python-fcl objects made here: each segment a capsule of radius ~0."""
-    import fcl
-
-    objs = []
-    for b in boxes:
-        lo, hi = np.asarray(b[:3], float), np.asarray(b[3:], float)
-        objs.append(fcl.CollisionObject(fcl.Box(*(hi - lo)), fcl.Transform((lo + hi) / 2)))
-    best = math.inf
-    for a, c in zip(route[:-1], route[1:], strict=True):
-        d = c - a
-        length = float(np.linalg.norm(d))
-        if length < 1e-12:
-            seg = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(a))
-        else:
-            z = d / length
-            h = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
-            x = np.cross(h, z)
-            x /= np.linalg.norm(x)
-            rot = np.stack([x, np.cross(z, x), z], axis=1)
-            seg = fcl.CollisionObject(fcl.Capsule(1e-9, length), fcl.Transform(rot, (a + c) / 2))
-        for o in objs:
-            best = min(best, fcl.distance(o, seg, fcl.DistanceRequest(), fcl.DistanceResult()))
-    return best
+    return plan(problem(world_for(name)[0], budget=60.0), name)
 
 
 SOLVABLE_BOXES = [(40, 0, 0, 60, 70, 50), (20, 80, 0, 30, 90, 30)]
+OPEN_BOXES = SOLVABLE_BOXES[1:]
 
 def test_registry_lists_planners() -> None:
     from utm_toolkit.planners.ompl_rrt import available_planners
@@ -120,7 +119,7 @@ def test_solves_small_world(name: str) -> None:
 def test_route_is_certified(name: str) -> None:
     r = solved(name)
     assert r.status == SOLVED, r.message
-    clearance = fcl_clearance(SOLVABLE_BOXES, r.path)  # independent of the toolkit's code
+    clearance = fcl_clearance(world_for(name)[1], r.path)  # independent of the toolkit's code
     assert clearance >= MARGIN - 1e-6
     assert r.min_clearance_m is not None
     assert r.min_clearance_m == pytest.approx(clearance, abs=1e-5)
@@ -145,33 +144,15 @@ def test_same_seed_same_route(name: str) -> None:
     # budget), and a loaded CI machine must not turn it into a time-limited run. Fresh
     # instances on fresh worlds (nothing prepared), then a third run with everything
     # prepared and another seed in between: the route depends on the problem and seed only.
-    first = cls().plan(problem(solvable_world(), budget=60.0))
+    first = cls().plan(problem(world_for(name)[0], budget=60.0))
     clear_derived()
     solvable_world.cache_clear()
+    open_world.cache_clear()
     other = cls()
-    other.plan(problem(solvable_world(), seed=11, budget=60.0))
-    again = other.plan(problem(solvable_world(), budget=60.0))
+    other.plan(problem(world_for(name)[0], seed=11, budget=60.0))
+    again = other.plan(problem(world_for(name)[0], budget=60.0))
     assert again.status == first.status == SOLVED, (first.message, again.message)
     assert again.waypoints == first.waypoints
-
-
-def _bad_values(opt) -> list[object]:  # type: ignore[no-untyped-def]
-    bad: list[object] = []
-    if opt.type is bool:
-        bad.append("perhaps")
-    elif opt.type in (int, float):
-        bad.append("not-a-number")
-        if opt.min is not None:
-            bad.append(opt.min - 1)
-        if opt.max is not None:
-            bad.append(opt.max + 1)
-        if opt.type is int:
-            bad.append(1.5)
-    elif opt.type is str:
-        bad.append(12)
-        if opt.choices:
-            bad.append("no-such-choice")
-    return bad
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -182,7 +163,7 @@ def test_options_validated(name: str) -> None:
         plan(prob, name, no_such_option=1)
     checked = 0
     for opt in cls.options:
-        for value in _bad_values(opt):
+        for value in bad_values(opt):
             with pytest.raises(InputError):
                 plan(prob, name, **{opt.name: value})
             checked += 1
