@@ -55,6 +55,8 @@ class Kind:
 
 
 FAKE = "fake_registry_plugins"
+#: The registry a fake plugin module registers into while it is imported (set by its test).
+EAGER: Registry[Any] | None = None
 KINDS = {
     "planner": Kind(
         PlannerRegistry, "utm_toolkit.planners", lambda: DirectRoute, object(), "astar2d",
@@ -79,10 +81,22 @@ KINDS = {
 }
 
 
+def _fake_distribution(site: Path, name: str, entry_points: str, modules: dict[str, str],
+                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """An installed distribution as importlib.metadata finds it: a dist-info and its
+    modules on sys.path (removed again by ``monkeypatch.undo()`` or the test's end)."""
+    for mod, text in modules.items():
+        (site / f"{mod}.py").write_text(text)
+    info = site / f"{name.replace('-', '_')}-2.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 2.0\n")
+    (info / "entry_points.txt").write_text(entry_points)
+    monkeypatch.syspath_prepend(str(site))
+
+
 def _install_fake_distribution(site: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A distribution as importlib.metadata finds it (a dist-info on sys.path) with entry
-    points in every group: a good one, a built-in's name, and broken ones."""
-    (site / f"{FAKE}.py").write_text(
+    """Entry points in every group: a good one, a built-in's name, and broken ones."""
+    module = (
         "from utm_toolkit.geometry.loaders._template import BoxesCsvLoader\n"
         "from utm_toolkit.planners._template import DirectRoute\n"
         "from utm_toolkit.traffic._template import GroundDelayStrategy\n"
@@ -92,13 +106,9 @@ def _install_fake_distribution(site: Path, monkeypatch: pytest.MonkeyPatch) -> N
         "class Exploding(BoxesCsvLoader):\n"
         "    name = 'exploding'\n"
         "    def __init__(self):\n        raise RuntimeError('constructor bug')\n")
-    info = site / "fake_registry_plugins-2.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-registry-plugins\n"
-                                   "Version: 2.0\n")
-    (info / "entry_points.txt").write_text("".join(
-        f"[{k.group}]\n{k.entry_points}\n" for k in KINDS.values()))
-    monkeypatch.syspath_prepend(str(site))
+    _fake_distribution(site, "fake-registry-plugins", "".join(
+        f"[{k.group}]\n{k.entry_points}\n" for k in KINDS.values()), {FAKE: module},
+        monkeypatch)
 
 
 @pytest.fixture(params=sorted(KINDS))
@@ -204,6 +214,27 @@ def test_reload_reads_new_entry_points_and_records_broken_ones(
     reg.reload()
     assert plugin_name not in reg and reg.problems() == ()
     assert reg.names() == (*before, "mine")
+
+
+def test_a_plugin_registering_while_imported_cannot_take_a_builtin_name(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    reg = strategies.StrategyRegistry()
+    monkeypatch.setattr(sys.modules[__name__], "EAGER", reg)
+    mod = "fake_registry_eager"
+    _fake_distribution(tmp_path, "fake-eager", f"[{strategies.GROUP}]\neager = {mod}:X\n",
+                       {mod: "from tests.test_registry import EAGER, DeconflictLookalike\n"
+                             "EAGER.register(DeconflictLookalike)\nX = DeconflictLookalike\n"},
+                       monkeypatch)
+    # the module registers into the registry that is reading its entry point
+    assert reg.get("deconflict").obj is strategies.DeconflictStrategy
+    (problem,) = reg.problems()
+    assert (problem.entry_point, problem.distribution, problem.cause) == \
+        (f"eager = {mod}:X", "fake-eager", "import")
+    assert "InputError: traffic strategy name 'deconflict' is already registered (by " \
+        "utm-toolkit)" in problem.reason
+    assert "eager" not in reg and "deconflict" not in reg._local
 
 
 def test_reload_forgets_derived_data() -> None:

@@ -5,6 +5,7 @@ import is reported, never fatal."""
 from __future__ import annotations
 
 import importlib.metadata as md
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,18 +29,20 @@ class Plugin:
         return f"{self.name} = {self.value}"
 
 
-def entry_points(group: str) -> list[Plugin]:
-    """Every entry point of ``group``, loaded: ours first, then by distribution and name."""
+def entry_points(group: str) -> Iterator[Plugin]:
+    """Every entry point of ``group``, ours first, then by distribution and name; each is
+    loaded when the iteration reaches it, so what a plugin's import does sees the ones
+    before it already handled."""
     eps = sorted(md.entry_points(group=group),
                  key=lambda e: (0 if e.dist and e.dist.name == OWN else 1,
                                 e.dist.name if e.dist else "", e.name))
-    out = []
     for ep in eps:
         dist = ep.dist.name if ep.dist else "?"
         version = ep.dist.version if ep.dist else "?"
         try:
-            out.append(Plugin(ep.name, ep.value, dist, version, obj=ep.load()))
+            obj = ep.load()
         except Exception as exc:  # a plugin's import failure must not break the others
-            out.append(Plugin(ep.name, ep.value, dist, version,
-                              error=f"import failed: {type(exc).__name__}: {exc}"))
-    return out
+            yield Plugin(ep.name, ep.value, dist, version,
+                         error=f"import failed: {type(exc).__name__}: {exc}")
+        else:
+            yield Plugin(ep.name, ep.value, dist, version, obj=obj)

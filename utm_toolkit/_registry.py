@@ -171,6 +171,7 @@ class Registry(Generic[E]):
         self._on_reload = tuple(on_reload)
         self._lock = threading.RLock()
         self._loaded: dict[str, E] | None = None  # from entry points, in order
+        self._reading: dict[str, E] | None = None  # while they are read
         self._problems: list[RegistryProblem] = []  # found reading the entry points
         self._noted: list[RegistryProblem] = []  # found while plugins were used
         self._local: dict[str, E] = {}  # in-process registrations, in order
@@ -318,11 +319,20 @@ class Registry(Generic[E]):
 
     def _load(self) -> dict[str, E]:
         if self._loaded is None:
-            self._loaded, self._problems = self._read_entry_points()
+            if self._reading is not None:
+                # a plugin module registering in-process while it is imported: it sees the
+                # entry points read so far (ours come first), so it cannot take a built-in's
+                # name either
+                return self._reading
+            self._reading = {}
+            try:
+                self._loaded, self._problems = self._read_entry_points(self._reading)
+            finally:
+                self._reading = None
         return self._loaded
 
-    def _read_entry_points(self) -> tuple[dict[str, E], list[RegistryProblem]]:
-        found: dict[str, E] = {}
+    def _read_entry_points(self, found: dict[str, E]
+                           ) -> tuple[dict[str, E], list[RegistryProblem]]:
         problems: list[RegistryProblem] = []
         for ep in entry_points(self.group) if self.group else []:
             if ep.error is not None:

@@ -120,7 +120,7 @@ def test_conflicts_are_counted_and_removed_when_promised(name: str) -> None:
     brute = brute_conflicts(trajectories_of(res), H, V)
     assert res.metrics["conflict_pairs"] == len(brute)  # the detector counts what is there
     assert res.unmanaged is not None and res.unmanaged.conflict_pairs > 5  # work to do
-    if registry.get(name).cls.separates:  # type: ignore[attr-defined]
+    if getattr(registry.get(name).cls, "separates", False):
         assert brute == {}
 
 
