@@ -239,7 +239,6 @@ def test_a_plugin_registering_while_imported_cannot_take_a_builtin_name(
 
 def test_reload_forgets_derived_data() -> None:
     """The classes behind planner names may change: what they prepared must not be reused."""
-    from utm_toolkit.geometry.derived import peek
     from utm_toolkit.geometry.world import World
     from utm_toolkit.planners.astar_grid import AStar2D
     from utm_toolkit.planners.base import Problem
@@ -249,12 +248,12 @@ def test_reload_forgets_derived_data() -> None:
     p = AStar2D()
     prob = Problem((10, 20, 0), (90, 20, 0), world=w, margin_m=2.0)
     assert p.plan(prob).solved
-    grid = p.grid_for(prob)
-    ns = p._namespace
-    assert grid.__dict__["_utm_derived"][ns]
+    lat = p.prepare(prob)
+    assert p.prepare(prob) is lat  # cached on the World
     PlannerRegistry().reload()
-    assert not grid.__dict__["_utm_derived"].get(ns)
-    assert peek(grid, ns, ("x",)) is None
+    assert w.__dict__["_utm_derived"].get("freespace-lattice") in (None, {})
+    again = p.prepare(prob)
+    assert again is not lat and (again.blocked == lat.blocked).all()
 
 
 def test_every_registry_refuses_a_name_its_validator_refuses() -> None:

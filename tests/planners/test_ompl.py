@@ -21,7 +21,7 @@ import ompl.util as ou  # noqa: E402
 from utm_toolkit.errors import InputError  # noqa: E402
 from utm_toolkit.geometry.clearance import ClearanceModel  # noqa: E402
 from utm_toolkit.geometry.world import World  # noqa: E402
-from utm_toolkit.planners import ompl as ompl_rrt  # noqa: E402
+from utm_toolkit.planners import ompl as ompl_pkg  # noqa: E402
 from utm_toolkit.planners.base import NO_PATH, SOLVED, TIMEOUT, Problem  # noqa: E402
 from utm_toolkit.planners.ompl import field as ompl_field  # noqa: E402
 from utm_toolkit.planners.ompl import planner as ompl_planner  # noqa: E402
@@ -58,12 +58,12 @@ def _space(lo=(0, 0, 0), hi=(100, 100, 60)):  # type: ignore[no-untyped-def]
 
 # ---------------------------------------------------------------- the OMPL calls we use
 def test_all_wrapped_planners_are_bound() -> None:
-    names = {c.ompl_class for c in ompl_rrt.available_planners()}
-    assert names == {n for n in ompl_rrt.OMPL_PLANNERS if hasattr(og, n)}
+    names = {c.ompl_class for c in ompl_pkg.available_planners()}
+    assert names == {n for n in ompl_pkg.OMPL_PLANNERS if hasattr(og, n)}
     assert {"RRTConnect", "RRTstar", "BITstar", "PRMstar", "AORRTC"} <= names
-    assert [c.name for c in ompl_rrt.available_planners()] == [
-        n.lower() for n in ompl_rrt.OMPL_PLANNERS if hasattr(og, n)]
-    assert ompl_rrt.ompl_unavailable_reason() is None
+    assert [c.name for c in ompl_pkg.available_planners()] == [
+        n.lower() for n in ompl_pkg.OMPL_PLANNERS if hasattr(og, n)]
+    assert ompl_pkg.ompl_unavailable_reason() is None
 
 
 def test_state_allocation_and_item_assignment() -> None:
@@ -198,7 +198,7 @@ def test_regulation_no_fly_element_is_not_overflown() -> None:
 
 
 # ---------------------------------------------------------------- planning
-@pytest.mark.parametrize("cls", ompl_rrt.available_planners(), ids=lambda c: c.name)
+@pytest.mark.parametrize("cls", ompl_pkg.available_planners(), ids=lambda c: c.name)
 def test_each_planner_solves_box_world_certified(cls) -> None:  # type: ignore[no-untyped-def]
     r = plan(problem(), cls.name)
     assert r.status == SOLVED, r.message
@@ -346,7 +346,7 @@ def test_logging_silenced_and_no_nanobind_leaks() -> None:
     out = _run([], verbose=False)
     assert out.returncode == 0, out.stderr
     results = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT")]
-    assert len(results) == len(ompl_rrt.available_planners())
+    assert len(results) == len(ompl_pkg.available_planners())
     lattice = [ln for ln in out.stdout.splitlines() if ln.startswith("LATTICE")]
     assert len(lattice) == len(results) and all(ln.endswith(" lattice") for ln in lattice)
     others = [ln for ln in out.stdout.splitlines()
@@ -364,9 +364,9 @@ def test_missing_ompl_reported_with_hint() -> None:
     code = textwrap.dedent("""
         import sys
         sys.modules["ompl"] = None  # makes `import ompl` fail like an absent package
-        from utm_toolkit.planners import ompl as ompl_rrt
-        print(ompl_rrt.available_planners())
-        print(ompl_rrt.ompl_unavailable_reason())
+        from utm_toolkit.planners import ompl as ompl_pkg
+        print(ompl_pkg.available_planners())
+        print(ompl_pkg.ompl_unavailable_reason())
     """)
     out = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
@@ -400,7 +400,7 @@ def test_crash_prone_planner_runs_isolated_and_a_crash_is_a_failed_run() -> None
     import os
     import signal
 
-    cls = ompl_rrt.available_planners()
+    cls = ompl_pkg.available_planners()
     aorrtc = next(c for c in cls if c.ompl_class == "AORRTC")
 
     class Crashing(aorrtc):  # type: ignore[misc, valid-type]

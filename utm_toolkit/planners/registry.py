@@ -9,7 +9,7 @@ taken name) is recorded in :meth:`PlannerRegistry.problems` and skipped; it neve
 the others from loading.
 
 An entry point may name a planner class, or a zero-argument callable returning a list of
-planner classes (``utm_toolkit.planners.ompl_rrt:available_planners`` uses that, so OMPL
+planner classes (``utm_toolkit.planners.ompl:available_planners`` uses that, so OMPL
 planners are registered only when ``ompl`` imports).
 """
 
