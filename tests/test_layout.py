@@ -1,4 +1,4 @@
-"""The package's shape (DESIGN.md): no import cycles, and a module knows only what is below it.
+"""The package's shape (docs/ARCHITECTURE.md): no import cycles, and a module knows only what is below it.
 
 Imports are read from the source (module-level and deferred ones inside functions; imports
 under ``if TYPE_CHECKING:`` are annotations only and do not count).

@@ -1,4 +1,4 @@
-"""`utm traffic` end to end: result files with the DESIGN.md columns, JSON metrics, a demand
+"""`utm traffic` end to end: result files with the contract's columns, JSON metrics, a demand
 file, flying and the scene, and bad input as a one-line error with status 2."""
 
 from __future__ import annotations

@@ -160,10 +160,9 @@ class VehicleParams:
         """Largest control period (s) accepted: a third of :attr:`marginal_dt_s`.
 
         Why a third: with rotor saturation the closed loop stays bounded past the marginal
-        value but oscillates (a limit cycle, not NaN), and it degrades before it: measured
-        1 m step, ardrone2 (marginal 0.17 s): no overshoot up to dt = 0.10 s, 77 % overshoot
-        and a 0.7 m error after 9 s at 0.12 s; crazyflie (marginal 0.12 s): 0.3 % at 0.08 s,
-        23 % at 0.10 s. A third keeps every preset well inside the good region.
+        value but oscillates (a limit cycle, not NaN), and it degrades well before it (a 1 m
+        step overshoots badly from about 0.7 x the marginal period on the presets); a third
+        keeps every preset well inside the good region.
         """
         return self.marginal_dt_s / 3.0
 

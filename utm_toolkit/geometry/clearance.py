@@ -3,7 +3,7 @@
 Every planner, the certification, random start/goal pairs and the viewer ask their margin
 questions here, so two planners given the same problem solve the same problem.
 
-Semantics (DESIGN.md "Margin"):
+Semantics (the "Margin" contract of docs/ARCHITECTURE.md):
 
 - each building ``i`` has a margin ``m_i``: the problem's ``margin_m``, or with a regulation
   profile the larger of ``margin_m`` and the profile's largest distance for any of the
@@ -304,7 +304,7 @@ class ClearanceModel:
         return tuple(out)
 
     def certify(self, waypoints: np.ndarray | Sequence[Sequence[float]]) -> Certification:
-        """The exact check of a route (DESIGN.md "Margin"), with its worst violation."""
+        """The exact check of a route (the "Margin" contract), with its worst violation."""
         p = np.asarray(waypoints, dtype=float).reshape(-1, 3)
         n = len(self.world.buildings)
         clearance = self.world.route_clearance(p) if n else math.inf

@@ -1,7 +1,7 @@
 """Worlds and routes out to other tools: GeoJSON (WGS84), Gazebo SDF, glTF binary (GLB).
 
 - :func:`route_geojson`: a planned route as a GeoJSON LineString of ``[lon, lat, z]`` (deg,
-  deg, m above ground; DESIGN.md "Georeference"), its properties the ``utm plan --json``
+  deg, m above ground; docs/ARCHITECTURE.md, "Georeference"), its properties the ``utm plan --json``
   object.
 - :func:`world_geojson`: every building and zone footprint as a (Multi)Polygon with its
   ``height``/``min_height`` (m) and kinds (``utm:kinds``, ``utm:zone``), which the GeoJSON

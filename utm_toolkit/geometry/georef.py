@@ -1,6 +1,6 @@
 """Georeference: WGS84 <-> the local world frame of a World built from geodata.
 
-DESIGN.md "Georeference": the world frame is a local projection centred on the data (x east,
+The "Georeference" contract: the world frame is a local projection centred on the data (x east,
 y north, metres from the origin). The projection is a transverse Mercator centred on the
 origin (``+proj=tmerc +lat_0=LAT +lon_0=LON +k=1``): at the origin its scale is exactly 1 and
 grid north is true north; over a city-sized area (a few km) its scale error is below 1e-6

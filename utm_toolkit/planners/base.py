@@ -159,7 +159,7 @@ DEFAULT_LEVELS = _DEFAULT_LEVELS
 
 @dataclass(frozen=True)
 class Airspace:
-    """Where a route may cruise (DESIGN.md "Airspace"), part of the problem, not a planner.
+    """Where a route may cruise (the "Airspace" contract), part of the problem, not a planner.
 
     - ``levels``: only on the flight levels (the world's, or the grid's), moving between
       them as the grid planners do (a level change between neighbouring cells); vertical
@@ -398,7 +398,7 @@ class PlanResult:
         return np.asarray(self.waypoints, dtype=float).reshape(-1, 3)
 
     def to_json(self) -> dict[str, Any]:
-        """The ``utm plan --json`` object (DESIGN.md contract), plus ``options``, ``info``,
+        """The ``utm plan --json`` object (the "utm plan --json" contract), plus ``options``, ``info``,
         ``certification``."""
 
         def num(v: float | None) -> float | None:

@@ -319,7 +319,7 @@ def _fmt(v: float | None) -> str:
 
 
 def write_flights_csv(result: TrafficResult, path: str | Path) -> Path:
-    """One row per flight (DESIGN.md columns, then ``reason`` and details)."""
+    """One row per flight (the contract's columns, then ``reason`` and details)."""
     p = Path(path)
     with atomic_open(p, "flights CSV") as fh:
         w = csv.writer(fh)
@@ -336,7 +336,7 @@ def write_flights_csv(result: TrafficResult, path: str | Path) -> Path:
 
 
 def write_trajectories_csv(result: TrafficResult, path: str | Path) -> Path:
-    """DESIGN.md 4D trajectory rows ``flight_id, t, x, y, z`` of the accepted flights."""
+    """The 4D trajectory rows ``flight_id, t, x, y, z`` of the accepted flights."""
     p = Path(path)
     with atomic_open(p, "trajectories CSV") as fh:
         w = csv.writer(fh)

@@ -1,6 +1,6 @@
 """Demand: vertiports, flight requests, the seeded generator and the demand CSV.
 
-A demand file (``--demand CSV``, DESIGN.md) has exactly the columns
+A demand file (``--demand CSV``) has exactly the columns
 ``flight_id, start_x, start_y, goal_x, goal_y, requested_departure_s, priority`` (x, y in
 the world frame, m; starts and goals on the ground; departure in s from the scenario start;
 a higher ``priority`` is more important). A vertiport file has ``name, x, y`` and an
@@ -126,7 +126,7 @@ class Demand:
                              "on free ground")
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the demand CSV (DESIGN.md columns)."""
+        """Write the demand CSV (its contract's columns)."""
         out = check_output_file(path, "demand CSV", create_parent=True)
         with atomic_open(out, "demand CSV") as fh:  # a temporary file, renamed when complete
             w = csv.writer(fh)

@@ -8,7 +8,7 @@ from :class:`RouteReference` itself, so a flight without waits has exactly the t
 ``utm simulate`` flies. A wait (ground delay before take-off, or a hover at a leg's end) is a
 gap between legs: the drone is at rest there anyway.
 
-A 4D trajectory (DESIGN.md: rows ``t, x, y, z``, constant velocity between rows) cannot hold
+A 4D trajectory (the contract: rows ``t, x, y, z``, constant velocity between rows) cannot hold
 the trapezoid's accelerations exactly, so each acceleration and deceleration phase is split
 into pieces short enough that the chord stays within ``linearisation_m`` of the true
 position (``a dt^2 / 8``); the rows sit exactly on the profile, at the phase changes, at

@@ -1,6 +1,6 @@
 """Exact loss-of-separation detection on piecewise-linear 4D trajectories.
 
-DESIGN.md: two airborne drones lose separation when, at the same instant, their horizontal
+The "Separation" contract: two airborne drones lose separation when, at the same instant, their horizontal
 distance is < H and their vertical distance is < V. A flight is airborne over the closed
 interval from its first row to its last. For every pair of pieces (consecutive rows of one
 flight) whose times overlap, the offset between the drones is linear in time, so the set of
@@ -57,7 +57,7 @@ def check_separation(h_m: float, v_m: float) -> tuple[float, float]:
 
 @dataclass(frozen=True, eq=False)
 class Trajectories:
-    """4D trajectories of many flights (DESIGN.md rows ``flight_id, t, x, y, z``).
+    """4D trajectories of many flights (rows ``flight_id, t, x, y, z``).
 
     ``t`` (n,) s and ``xyz`` (n, 3) m, grouped by flight: flight ``k`` owns rows
     ``offsets[k]:offsets[k + 1]``, times non-decreasing within it.

@@ -1,7 +1,7 @@
 """OpenStreetMap tags -> heights and regulation kinds, for every geodata loader (OSM, GeoJSON,
 Overture GeoParquet after its columns are renamed to the OSM keys).
 
-Heights (OSM meanings; DESIGN.md "World sources")
+Heights (OSM meanings; the "World sources" contract)
 -------------------------------------------------
 - top: ``height`` (the top above ground, roof included), else ``building:levels`` (plus
   ``roof:levels``) times the level height, else the default height;
