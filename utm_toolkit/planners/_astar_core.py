@@ -16,9 +16,10 @@ the triangle inequality (and tightens it by the landing leg for ground goals).
 
 The heap holds (f, node) pairs interleaved in one float64 array (a sift reads one cache line
 per level; faster than (f, h, node) rows or separate key and node arrays, see the
-benchmarks); ties go to whichever entry the heap order reaches first. The common case (no level-change check, corner cutting allowed) runs
-a neighbour loop of its own with the octile heuristic inlined, and arrays are indexed with
-unsigned integers (numba then emits no negative-index wrap-around).
+benchmarks); ties go to whichever entry the heap order reaches first. The common case (no
+level-change check, corner cutting allowed) runs a neighbour loop of its own with the
+octile heuristic inlined, and arrays are indexed with unsigned integers (numba then emits
+no negative-index wrap-around).
 """
 
 from __future__ import annotations

@@ -398,7 +398,7 @@ class PlanResult:
         return np.asarray(self.waypoints, dtype=float).reshape(-1, 3)
 
     def to_json(self) -> dict[str, Any]:
-        """The ``utm plan --json`` object (the "utm plan --json" contract), plus ``options``, ``info``,
+        """The ``utm plan --json`` object (its contract), plus ``options``, ``info``,
         ``certification``."""
 
         def num(v: float | None) -> float | None:
