@@ -2,9 +2,10 @@
 
 Protocol (the "paper's protocol" contract): maps map55..map115, safety distance 5 cells
 inflated in x and y (and 5 // 10 = 0 levels upward), 5x5 block reduction to 7x40x40, cells
-of 5 m, levels 10 m apart. 2D: every level separately, cost = min over levels of (route +
-2 x altitude). 3D: start and goal on level 0 (55 m), cost + 2 x 55. Goals are the paper's (row from the top, column) on the
-reduced grid; start (0, 0). The unreduced run uses 1 m cells and goal (5a+2, 5b+2).
+of 5 m, levels 10 m apart. 2D: every level separately, cost = min over levels of (route + 2
+x altitude). 3D: start and goal on level 0 (55 m), cost + 2 x 55. Goals are the paper's (row
+from the top, column) on the reduced grid; start (0, 0). The unreduced run uses 1 m cells
+and goal (5a+2, 5b+2).
 """
 
 from __future__ import annotations
