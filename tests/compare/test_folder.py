@@ -74,8 +74,12 @@ def test_sigkill_keeps_every_finished_run_and_resume_completes(tmp_path: Path) -
     df = pd.read_csv(out / "results.csv")
     assert len(df) == 40 and set(zip(df["scenario"], df["run"], strict=True)) == {
         (f"pair00{i}", r) for i in range(1, 5) for r in range(10)}
-    # a finished comparison is refused too; --overwrite replaces it
-    assert main([*SLOW, "--out", str(out), "--resume"]) == 2
+    # resuming the finished comparison has nothing left to do: exit 0, every file as it was
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    assert main([*SLOW, "--out", str(out), "--resume"]) == 0
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    # ... unless it asks for another comparison; a new one is refused; --overwrite replaces
+    assert main([*SLOW, "--out", str(out), "--resume", "--runs", "9"]) == 2
     assert main([*SLOW, "--out", str(out)]) == 2
 
 
@@ -140,7 +144,9 @@ def test_run_folder_refuses_what_is_not_its_own(tmp_path: Path) -> None:
 def test_a_cut_last_line_is_not_a_run(tmp_path: Path) -> None:
     d = tmp_path / "d"
     d.mkdir()
-    good = {"scenario": "pair001", "config": "astar3d", "run": 0, "status": "solved"}
+    good = {"scenario": "pair001", "planner": "astar3d", "config": "astar3d", "run": 0,
+            "seed": 0, "options": {}, "status": "solved", "length_m": 12.0, "time_ms": 1.5,
+            "waypoints": [[0, 0, 0], [0, 0, 5], [12, 0, 5], [12, 0, 0]]}
     (d / RUN_LOG).write_text(json.dumps(good) + "\n" + '{"scenario": "pair001", "con')
     assert list(read_run_log(d)) == [("pair001", "astar3d", 0)]
     (d / RUN_LOG).write_text('{"broken\n' + json.dumps(good) + "\n")

@@ -61,8 +61,9 @@ def test_an_out_holding_another_study_is_refused_even_with_resume(tmp_path: Path
     out = tmp_path / "out"
     out.mkdir()
     (out / "study.json").write_text(json.dumps({
-        "format": "utm-study/1", "study": "older", "fingerprint": "0" * 64,
-        "spec": {"study": "older"}, "complete": True}))
+        "format": "utm-study/1", "study": "older", "kind": "planners",
+        "fingerprint": "0" * 64, "spec": {"study": "older"}, "created": "2026-01-01",
+        "plan": {"digest": "0" * 64, "batch": 1, "runs": 1, "tasks": 1}, "complete": True}))
     study = tmp_path / "s.yaml"
     study.write_text(STUDY)
     for extra in ([], ["--resume"]):

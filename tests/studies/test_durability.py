@@ -18,7 +18,7 @@ import psutil
 import pytest
 
 from tests.studies.conftest import UTM, descendants, utm, wait_for, wait_gone
-from utm_toolkit.studies.store import JOURNAL, PART, read_journal
+from utm_toolkit.studies.store import JOURNAL, PART, read_task_journal
 
 STUDY = """\
 study: durable
@@ -34,7 +34,8 @@ TIME_COLUMNS = ("time_ms", "time_median_ms", "time_q1_ms", "time_q3_ms", "time_i
 
 
 def journals(out: Path) -> dict[Path, dict[int, dict]]:
-    return {p: read_journal(p) for p in (out / "runs").glob(f"task=*/{JOURNAL}")}
+    return {p: read_task_journal(p, "planners")
+            for p in (out / "runs").glob(f"task=*/{JOURNAL}")}
 
 
 def parts(out: Path) -> dict[Path, tuple[int, int]]:
@@ -120,7 +121,7 @@ def test_a_study_killed_midway_and_resumed_equals_an_uninterrupted_one(tmp_path:
     assert not final.duplicated(["cell", "scenario", "config", "run"]).any()
     line = pd.read_json(out / "routes.jsonl", lines=True)
     for i, r in kept_runs.items():
-        assert line.loc[i, "time_ms"] == pytest.approx(r["row"]["time_ms"], rel=1e-12)
+        assert line.loc[i, "time_ms"] == pytest.approx(r["line"]["time_ms"], rel=1e-12)
     # and the final tables are those of the uninterrupted run
     want, got = tables(tmp_path / "ref"), tables(out)
     for name in want:

@@ -12,7 +12,7 @@ import pytest
 
 from utm_toolkit.errors import OutputError
 from utm_toolkit.geometry.loaders import load_source
-from utm_toolkit.io.outputs import TMP_MARK
+from utm_toolkit.io.outputs import TMP_MARK, atomic_path
 from utm_toolkit.studies.plan import (
     auto_batch,
     plan_planner_study,
@@ -26,8 +26,7 @@ from utm_toolkit.studies.store import (
     MANIFEST,
     ResultStore,
     StudyFolderError,
-    atomic_write,
-    read_journal,
+    read_task_journal,
 )
 
 DOC = {"study": "p", "kind": "planners", "worlds": ["city:7:300"],
@@ -165,30 +164,46 @@ def test_resuming_with_other_runs_is_refused(tmp_path: Path) -> None:
         store.start(a, Changed(), {})
 
 
+def line(run: int, time_ms: float) -> dict:
+    """A planner run's line (routes.jsonl fields)."""
+    return {"scenario": "pair001", "planner": "astar3d", "config": "astar3d", "run": run,
+            "seed": run, "options": {}, "status": "solved", "length_m": 12.0,
+            "time_ms": time_ms, "waypoints": [[0, 0, 0], [12, 0, 0]], "margin_m": 0.0,
+            "min_clearance_m": None, "expansions": 4, "message": "", "airspace": "levels"}
+
+
 def test_journals_keep_every_whole_line_and_drop_a_cut_one(tmp_path: Path) -> None:
     store = started(tmp_path, FakeStudy("a", 2))
     store = ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
-    store.append(3, {"i": 7, "row": {"x": 1.5}})
-    store.append(3, {"i": 8, "row": {"x": float("nan")}})
-    store.append(3, {"i": 7, "row": {"x": 99}})  # a retried run: the first arrival stays
+    store.append(3, {"i": 7, "line": line(0, 1.5)})
+    store.append(3, {"i": 8, "line": line(1, 2.5)})
+    store.append(3, {"i": 7, "line": line(0, 99)})  # a retried run: the first arrival stays
     path = store.task_dir(3) / JOURNAL
     with open(path, "a") as fh:  # what a SIGKILL in the middle of a write leaves
-        fh.write('{"i": 9, "row": {"x"')
+        fh.write('{"i": 9, "line": {"x"')
     store.close()
-    got = read_journal(path)
-    assert sorted(got) == [7, 8] and got[7]["row"]["x"] == 1.5
+    got = read_task_journal(path, "planners")
+    assert sorted(got) == [7, 8] and got[7]["line"]["time_ms"] == 1.5
     again = ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
     assert sorted(again.reopen_journal(3)) == [7, 8]
-    again.append(3, {"i": 9, "row": {"x": 2}})  # on a line of its own after the cut one
+    again.append(3, {"i": 9, "line": line(0, 2)})  # on a line of its own after the cut one
     again.close()
-    assert sorted(read_journal(path)) == [7, 8, 9]
+    assert sorted(read_task_journal(path, "planners")) == [7, 8, 9]
+    # a whole line of the wrong shape is not a cut one: the folder is refused, unchanged
+    with open(path, "a") as fh:
+        fh.write('{"i": 10, "line": {"run": Infinity}}\n')
+    before = path.read_bytes()
+    with pytest.raises(StudyFolderError, match=r"_journal.jsonl line 4: not a run of a "
+                                               r"planners study \(line.scenario is missing"):
+        ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
+    assert path.read_bytes() == before
 
 
 def test_a_part_replaces_its_journal_atomically(tmp_path: Path) -> None:
     import pyarrow.parquet as pq
 
     store = started(tmp_path, FakeStudy("a", 2))
-    store.append(0, {"i": 0})
+    store.append(0, {"i": 0, "line": line(0, 1.0)})
     store.finish_task(0, pa.table({"i": [0]}))
     d = store.task_dir(0)
     assert store.task_done(0) and not (d / JOURNAL).exists()
@@ -199,11 +214,8 @@ def test_a_part_replaces_its_journal_atomically(tmp_path: Path) -> None:
 def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path: Path) -> None:
     target = tmp_path / "t.csv"
     target.write_text("old")
-
-    def boom(p: Path) -> None:
-        p.write_text("half")
-        raise OSError("disk full")
-
-    with pytest.raises(OutputError, match="study output .*t.csv: cannot write .*disk full"):
-        atomic_write(target, boom)
+    with pytest.raises(OutputError, match="study output .*t.csv: cannot write .*disk full"), \
+            atomic_path(target, "study output") as tmp:
+        tmp.write_text("half")
+        raise OSError(28, "disk full")
     assert target.read_text() == "old" and os.listdir(tmp_path) == ["t.csv"]

@@ -7,7 +7,7 @@ import argparse
 import math
 from typing import Any
 
-from ..errors import InputError, Terminated
+from ..errors import InputError
 from ..io.limits import (
     MAX_MARGIN_M,
     MAX_PAIRS,
@@ -52,37 +52,35 @@ def parse_planner_list(text: str) -> list[tuple[str, dict[str, Any]]]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    import functools
     import sys
 
-    from ..compare import (
-        check_pairs,
-        compare,
-        load_pairs_file,
-        normalize_planners,
-        random_pairs,
-        scenarios_from_pairs,
-    )
-    from ..compare.folder import RunFolder
+    from ..compare import load_pairs_file
+    from ..compare.pipeline import run_comparison
 
     if args.margin is not None and args.regulation is not None:
         raise InputError("give --margin or --regulation, not both")
     if args.resume and args.overwrite:
         raise InputError("give --resume or --overwrite, not both")
-    on_engine = args.workers is not None or args.scheduler is not None
-    if on_engine:
+    runner = None
+    if args.workers is not None or args.scheduler is not None:
         from ..studies.engine import check_address, check_workers
+        from ..studies.run import run_comparison_on_engine
 
         check_workers(args.workers)
         if args.scheduler is not None:
             check_address(args.scheduler)
         check_arg(args, "connect_timeout", 0.0, 600.0, lo_open=True, unit="s")
+        runner = functools.partial(run_comparison_on_engine, workers=args.workers,
+                                   scheduler=args.scheduler,
+                                   connect_timeout_s=args.connect_timeout)
     margin = check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m") or 0.0
     check_arg(args, "time_budget", 0.0, MAX_TIME_BUDGET_S, lo_open=True, unit="s")
     runs = check_arg(args, "runs", 1, MAX_RUNS, integer=True)
     if args.pairs_file is None:
         check_arg(args, "pairs", 1, MAX_PAIRS, integer=True)
     check_arg(args, "seed", 0, MAX_SEED - runs + 1, integer=True)
-    # Planners and airspace first: a typo should not wait for a world to load.
+    # Planners first: a typo should not wait for a world to load.
     specs = parse_planner_list(args.planners)
     res = check_arg(args, "resolution", MIN_RESOLUTION_M, MAX_RESOLUTION_M, unit="m")
     if res is not None:  # the grid planners' (and OMPL's lattice) cell size, unless a
@@ -90,61 +88,30 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             option = resolution_option(name)
             if option is not None:
                 opts.setdefault(option, res)
-    configs = normalize_planners(specs)
-    from ..planners.base import Airspace
-
-    airspace = Airspace.parse(args.airspace)
-    n_pairs = args.pairs if args.pairs_file is None else 1
-    if n_pairs * len(configs) * runs > MAX_RUNS:
-        raise InputError(f"--pairs {n_pairs} x {len(configs)} planners x --runs {runs} is more "
-                         f"than the {MAX_RUNS} runs a comparison may have")
-    # The output folder before any work: a bad --out is found now, not after the planning.
-    folder = RunFolder(args.out, "resume" if args.resume else
-                       "overwrite" if args.overwrite else "new")
-    source = load_source(args)
-    check_grid_resolution(source, res)
-    grid, world = source.grid, source.world
-    space = grid if grid is not None else world
+    pairs: Any = args.pairs
     if args.pairs_file is not None:
         pairs = load_pairs_file(args.pairs_file)
-        check_pairs(space, pairs, margin, args.regulation, what=f"{args.pairs_file} pair")
-    else:
-        pairs = random_pairs(space, args.pairs, args.seed, margin, regulation=args.regulation)
-    total = len(pairs) * len(configs) * runs
-    if total > MAX_RUNS:
-        raise InputError(f"{len(pairs)} pairs x {len(configs)} planners x --runs {runs} = "
-                         f"{total} runs, more than the {MAX_RUNS} a comparison may have")
-    scenarios = scenarios_from_pairs(pairs, grid=grid, world=world, margin_m=margin,
-                                     regulation=args.regulation,
-                                     time_budget_s=args.time_budget, airspace=airspace)
-    spec = {"world": source.name, "pairs": [list(map(list, p)) for p in pairs],
-            "planners": [[c.name, dict(c.options)] for c in configs], "runs": runs,
-            "seed": args.seed, "margin_m": margin, "regulation": args.regulation,
-            "time_budget_s": args.time_budget, "airspace": str(airspace),
-            "smooth": bool(args.smooth)}
-    with folder:
-        done = folder.start(spec, total)
-        try:
-            if on_engine:
-                from ..studies.run import run_comparison_on_engine
 
-                result = run_comparison_on_engine(
-                    scenarios, specs, runs=runs, seed=args.seed, smooth=args.smooth,
-                    workers=args.workers, scheduler=args.scheduler,
-                    progress=not args.no_progress, done=done, on_run=folder.record,
-                    connect_timeout_s=args.connect_timeout)
-            else:
-                result = compare(scenarios, specs, runs=runs, seed=args.seed,
-                                 progress=not args.no_progress, smooth=args.smooth, done=done,
-                                 on_run=folder.record)
-        except (KeyboardInterrupt, Terminated) as exc:
-            exc.add_note(f"{folder.n_done} of {total} runs kept in "
-                         f"{folder.path / 'routes.jsonl'}; the folder is marked incomplete "
-                         "(--resume continues it)")
-            raise
-        written = folder.finish(result, figures=not args.no_figures)
-    print(f"airspace {airspace}" + ("" if args.smooth else ", routes as planned (--no-smooth)"))
-    print(format_summary(result.summary()))
+    def world() -> Any:
+        source = load_source(args)
+        check_grid_resolution(source, res)
+        return source
+
+    run = run_comparison(
+        world, specs, args.out, pairs=pairs, runs=runs, seed=args.seed, margin_m=margin,
+        regulation=args.regulation, time_budget_s=args.time_budget, airspace=args.airspace,
+        smooth=args.smooth, mode="resume" if args.resume else
+        "overwrite" if args.overwrite else "new", runner=runner,
+        progress=not args.no_progress, figures=not args.no_figures,
+        pairs_name=f"{args.pairs_file} pair")
+    print(f"airspace {run.airspace}" + ("" if args.smooth else
+                                         ", routes as planned (--no-smooth)"))
+    print(format_summary(run.result.summary()))
+    if run.nothing_left:
+        print(f"nothing left to run: the {run.runs_total} runs in {args.out}/ were all "
+              "finished before; its files are unchanged")
+        return 0
+    written = run.written
     print(f"wrote {args.out}/: results.csv results.parquet routes.jsonl summary.csv wilcoxon.csv"
           + (" figures/" if not args.no_figures else "") + " ompl/"
           + (" benchmark.db" if "ompl_db" in written else "") + " manifest.json")

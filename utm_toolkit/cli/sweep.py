@@ -7,7 +7,7 @@ import argparse
 import sys
 from typing import Any
 
-from ._common import add_engine_arguments
+from ._common import add_engine_arguments, check_arg
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +25,10 @@ def add(sub: argparse._SubParsersAction) -> None:
                         "--resume)")
     add_engine_arguments(p)
     p.add_argument("--resume", action="store_true",
-                   help="continue the interrupted study in DIR, skipping its finished runs")
+                   help="continue the interrupted study in DIR, skipping its finished runs "
+                        "(a finished study: nothing left to run, exit 0)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the study in DIR (only a study's files are removed)")
     p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
                    help="how long to wait for --scheduler (s, default 5)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -39,17 +42,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from ..studies.run import run_study
     from ..studies.spec import load_study
 
+    if args.resume and args.overwrite:
+        raise InputError("give --resume or --overwrite, not both")
     check_workers(args.workers)
     if args.scheduler is not None:
         check_address(args.scheduler)
-    if not 0 < args.connect_timeout <= 600:
-        raise InputError(f"--connect-timeout {args.connect_timeout}: expected seconds in "
-                         "(0, 600]")
+    check_arg(args, "connect_timeout", 0.0, 600.0, lo_open=True, unit="s")
     study = load_study(args.study)
     try:
         res = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler,
                         resume=args.resume, progress=not args.no_progress,
-                        figures=not args.no_figures, connect_timeout_s=args.connect_timeout)
+                        figures=not args.no_figures, connect_timeout_s=args.connect_timeout,
+                        overwrite=args.overwrite)
     except KeyboardInterrupt:
         print(f"utm sweep: interrupted; the finished runs are kept in {args.out}/runs "
               "(--resume continues)", file=sys.stderr)
@@ -66,6 +70,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
               "--resume runs the others", file=sys.stderr)
         return 1
     print(format_study(res))
+    if res.nothing_left:
+        print(f"nothing left to run: the {res.runs_total} runs in {args.out}/ were all "
+              "finished before; its files are unchanged")
+        return 0
     print(f"wrote {args.out}/: " + " ".join(f + ("/" if f == "figures" else "")
                                             for f in res.files) + " runs/ study.json")
     return 0
@@ -79,7 +87,7 @@ def format_study(res: Any) -> str:
     s = res.summary
     w = res.engine.get("workers")
     lines = [f"study {res.study.name}: {res.runs_total} runs"
-             + (f" on {w} worker(s)" if w else ", every one finished before (tables rewritten)")]
+             + (f" on {w} worker(s)" if w else ", every one finished before")]
     if isinstance(res.study, PlannerStudy):
         for cell in res.plan.cells:
             lines += ["", f"cell {cell.index:03d}: {cell.label}",

@@ -1,11 +1,12 @@
-"""A comparison's output folder, written as the comparison runs.
+"""A comparison's output folder, written as the comparison runs: the journalled folder of
+:mod:`utm_toolkit.io.journal` with compare's files.
 
 Format (``manifest.json`` ``"format": "utm-compare/1"``)::
 
     OUT/
-      manifest.json     {"format", "complete": false|true, "created", "finished", "spec",
-                         "runs_done", "runs_total", "files"}; written first (incomplete)
-                         and rewritten last (complete), each time atomically
+      manifest.json     {"format", "complete": false|true, "created", "updated", "finished",
+                         "spec", "runs_done", "runs_total", "files"}; written first
+                         (incomplete) and rewritten last (complete), each time atomically
       routes.jsonl      the run log: one JSON object per finished run, appended and flushed
                         as each run ends; a line carries the run's key (scenario, config,
                         run), its seed and options and its route (``utm plan --json``
@@ -16,9 +17,11 @@ Format (``manifest.json`` ``"format": "utm-compare/1"``)::
 A folder whose manifest says ``"complete": false`` was interrupted (a signal, a crash, a
 full disk): every run it finished is in ``routes.jsonl``, and ``utm compare --resume``
 continues it, skipping the keys it holds, when asked for the same comparison (the manifest's
-``spec``: world, pairs, planners, runs, seed, margin, regulation, budget, airspace).
+``spec``: world, pairs, planners, runs, seed, margin, regulation, budget, airspace). Resuming
+a complete folder with the same spec has nothing left to do and changes nothing.
 A new comparison refuses a folder holding another one unless given ``--overwrite``
-(:class:`RunFolder`).
+(:class:`RunFolder`). The manifest and every line of the run log are checked (regular
+files, size caps, bounded JSON, their shape) before anything in them is used.
 """
 
 from __future__ import annotations
@@ -26,16 +29,16 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import shutil
-import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 from ..errors import OutputError
-from ..io.inputs import read_text, shown
-from ..io.outputs import TMP_MARK, atomic_write, check_output_dir, remove_temp_files
-from .manifest import FORMAT, MANIFEST, OWNED, RUN_LOG, now, read_manifest
+from ..io.inputs import shown
+from ..io.journal import JournalledFolder, Mode, now, read_journal, rewrite_journal
+from ..io.journal import spec_difference as _difference
+from .manifest import FORMAT, KIND, MANIFEST, OWNED, RUN_LOG, read_manifest
+from .results import RUN_LINE
 
 if TYPE_CHECKING:  # pragma: no cover
     from .results import ComparisonResult
@@ -43,46 +46,25 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["FORMAT", "MANIFEST", "OWNED", "RUN_LOG", "RunFolder", "read_manifest",
            "read_run_log"]
 
-#: The run log is synced to disk at least this often (s); every line is flushed at once,
-#: which is what survives SIGKILL (fsync is for power loss).
-SYNC_EVERY_S = 2.0
-
 Key = tuple[str, str, int]
 
 
 def read_run_log(folder: str | os.PathLike[str]) -> dict[Key, dict[str, Any]]:
-    """The finished runs of a folder's ``routes.jsonl`` by key; a last line cut short by a
-    crash is ignored (that run is not finished).
+    """The finished runs of a folder's ``routes.jsonl`` by key (the first line of a key is
+    kept); a last line cut short by a crash is ignored (that run is not finished).
 
     Raises
     ------
     OutputError
-        A line in the middle that is not a run of ours.
+        The run log is not a regular file, is over its size cap, or a line in it is not a
+        run of ours (naming the line and the field).
     """
-    p = Path(folder) / RUN_LOG
-    if not p.exists():
-        return {}
-    lines = read_text(p, "run log", max_bytes=1 << 40).split("\n")
-    out: dict[Key, dict[str, Any]] = {}
-    for n, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            obj = json.loads(line)
-            key = (str(obj["scenario"]), str(obj["config"]), int(obj["run"]))
-        except (ValueError, KeyError, TypeError, RecursionError):
-            if n == len(lines) or (n == len(lines) - 1 and not lines[-1]):
-                break  # the run being written when the process died
-            raise OutputError(f"{p} line {n}: not a run of a comparison") from None
-        out[key] = obj
-    return out
+    return read_journal(Path(folder) / RUN_LOG, "run log", RUN_LINE,
+                        lambda o, _n: (o["scenario"], o["config"], o["run"]),
+                        line_what="a run of a comparison")
 
 
-def _entries(folder: Path) -> list[str]:
-    return sorted(e.name for e in os.scandir(folder) if TMP_MARK not in e.name)
-
-
-class RunFolder:
+class RunFolder(JournalledFolder):
     """The output folder of one comparison: checked before any work, written run by run.
 
     Parameters
@@ -90,45 +72,48 @@ class RunFolder:
     path
         The folder (created when missing).
     mode
-        ``"new"``: the folder must be empty (or missing); ``"resume"``: it must hold an
-        unfinished comparison, continued if :meth:`start` is given the same spec;
-        ``"overwrite"``: a comparison's files in it are removed first (a folder holding
-        anything else is still refused: it is not ours to delete).
+        ``"new"``: the folder must be empty (or missing); ``"resume"``: it must hold a
+        comparison, continued if :meth:`start` is given the same spec (a complete one has
+        nothing left to do: :attr:`complete`); ``"overwrite"``: a comparison's files in it
+        are removed first (a folder holding anything else is still refused: it is not ours
+        to delete).
 
     Raises
     ------
     OutputError
-        ``--out`` is not a writable folder, or holds what ``mode`` does not allow.
+        ``--out`` is not a writable folder, holds what ``mode`` does not allow, or holds a
+        comparison that does not validate (naming the file and what is wrong).
     """
 
-    def __init__(self, path: str | os.PathLike[str],
-                 mode: Literal["new", "resume", "overwrite"] = "new") -> None:
+    def __init__(self, path: str | os.PathLike[str], mode: Mode = "new") -> None:
         if mode not in ("new", "resume", "overwrite"):
             raise ValueError(f"mode {mode!r}: expected new, resume or overwrite")
-        self.path = check_output_dir(path, "--out")
+        super().__init__(path, KIND)
         self.mode = mode
-        self._log: IO[str] | None = None
-        self._synced = 0.0
         self.n_done = 0
         self.n_total = 0
-        remove_temp_files(self.path)
-        entries = _entries(self.path)
-        foreign = [e for e in entries if e not in OWNED]
-        manifest = read_manifest(self.path) if MANIFEST in entries else None
-        where = f"--out {shown(str(path), 200)}"
+        self.manifest: dict[str, Any] = {}
+        #: Resuming a comparison that is already complete: nothing is written.
+        self.complete = False
+        where = self.where
+        if self.foreign and (mode != "resume" or MANIFEST not in self.entries):
+            raise OutputError(f"{where}: is not empty and holds files that are not a "
+                              "comparison's "
+                              f"({', '.join(shown(e) for e in self.foreign[:3])}); "
+                              "choose an empty or new folder")
+        if mode == "overwrite":
+            self.remove_owned()
+            return
+        manifest = self.read_manifest() if MANIFEST in self.entries else None
         if mode == "resume":
             if manifest is None:
+                self.discard_unstarted()
                 raise OutputError(f"{where}: holds no comparison to resume (no {MANIFEST})")
-            if manifest.get("complete"):
-                raise OutputError(f"{where}: its comparison is complete; nothing to resume "
-                                  "(--overwrite runs it again)")
+            self.check_tree()
             self.manifest = manifest
+            self.complete = bool(manifest["complete"])
             return
-        if entries and foreign:
-            raise OutputError(f"{where}: is not empty and holds files that are not a "
-                              f"comparison's ({', '.join(shown(e) for e in foreign[:3])}); "
-                              "choose an empty or new folder")
-        if entries and mode == "new":
+        if self.entries:
             what = ("a finished comparison" if manifest and manifest.get("complete") else
                     "an unfinished comparison" if manifest else
                     "the files of an earlier comparison")
@@ -136,82 +121,71 @@ class RunFolder:
                     if manifest and not manifest.get("complete") else
                     "--overwrite to replace it")
             raise OutputError(f"{where}: holds {what}; pass {hint}, or choose another folder")
-        for e in entries:  # overwrite: only our own files are here
-            target = self.path / e
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            else:
-                target.unlink()
-        self.manifest = {}
 
     # ------------------------------------------------------------------ the run log
-    def start(self, spec: Mapping[str, Any], runs_total: int) -> dict[Key, dict[str, Any]]:
+    @property
+    def log_path(self) -> Path:
+        return self.path / RUN_LOG
+
+    def start(self, spec: Mapping[str, Any], runs_total: int  # type: ignore[override]
+              ) -> dict[Key, dict[str, Any]]:
         """Write the (incomplete) manifest and open the run log; returns the finished runs
-        to skip (those of the interrupted comparison when resuming).
+        to skip (those of the interrupted comparison when resuming, every run of a complete
+        one, whose folder is then left as it is).
 
         Raises
         ------
         OutputError
-            Resuming with a spec other than the folder's (names the first difference).
+            Resuming with a spec other than the folder's (names the first difference), a
+            run log that does not validate, or a complete folder missing runs.
         """
         spec = json.loads(json.dumps(dict(spec), allow_nan=False, default=str))
         done: dict[Key, dict[str, Any]] = {}
         created = now()
         if self.mode == "resume":
-            old = self.manifest.get("spec") or {}
-            for k in sorted(set(old) | set(spec)):
-                if old.get(k) != spec.get(k):
-                    raise OutputError(
-                        f"--out {self.path}: cannot resume: {k} differs from the interrupted "
-                        f"comparison's ({shown(old.get(k))} there, {shown(spec.get(k))} now)")
+            old = self.manifest.get("spec")
+            k = _difference(old, spec)
+            if k is not None:
+                there = old.get(k) if isinstance(old, dict) else None
+                raise OutputError(
+                    f"--out {self.path}: cannot resume: {k} differs from the "
+                    f"{'' if self.complete else 'interrupted '}comparison's "
+                    f"({shown(there)} there, {shown(spec.get(k))} now)")
             done = read_run_log(self.path)
             created = str(self.manifest.get("created", created))
-            self._rewrite_log(done)
+            if self.complete:
+                if len(done) != int(runs_total):
+                    raise OutputError(
+                        f"{self.log_path}: holds {len(done)} runs but {self.manifest_path} "
+                        f"says the comparison of {runs_total} runs is complete; choose "
+                        "another folder (or --overwrite)")
+                self.n_done = self.n_total = len(done)
+                return done
+            rewrite_journal(self.log_path, done.values(), "run log")
         self.n_done, self.n_total = len(done), int(runs_total)
-        self._spec, self._created = spec, created
+        self._spec, self._created_at = spec, created
         self._write_manifest()
-        self._log = open(self.path / RUN_LOG, "a", encoding="utf-8")  # noqa: SIM115
-        self._synced = time.monotonic()
+        self.started = True
         return done
 
-    def _rewrite_log(self, done: Mapping[Key, Mapping[str, Any]]) -> None:
-        # Drops a line cut short by the crash, so appended lines start on a line of their own.
-        atomic_write(self.path / RUN_LOG, "".join(json.dumps(v, allow_nan=False) + "\n"
-                                                  for v in done.values()), "run log")
-
-    def _write_manifest(self, **extra: Any) -> None:
-        doc = {"format": FORMAT, "complete": False, "created": self._created,
-               "updated": now(), "spec": self._spec, "runs_done": self.n_done,
-               "runs_total": self.n_total, **extra}
-        atomic_write(self.path / MANIFEST, json.dumps(doc, indent=1, allow_nan=False) + "\n",
-                     "comparison manifest")
+    def _write_manifest(self) -> None:
+        self.write_manifest({"complete": False, "created": self._created_at, "spec": self._spec,
+                             "runs_done": self.n_done, "runs_total": self.n_total})
 
     def record(self, line: Mapping[str, Any]) -> None:
         """Append one finished run to the run log and flush it (it survives SIGKILL)."""
-        if self._log is None:
+        if not self.started:
             raise RuntimeError("RunFolder.record before start")
-        try:
-            self._log.write(json.dumps(line, allow_nan=False) + "\n")
-            self._log.flush()
-            if time.monotonic() - self._synced > SYNC_EVERY_S:
-                os.fsync(self._log.fileno())
-                self._synced = time.monotonic()
-        except OSError as exc:
-            raise OutputError(f"--out {self.path}: cannot write {RUN_LOG} "
-                              f"({exc.strerror})") from None
+        self.journal(self.log_path, "run log").append(line)
         self.n_done += 1
 
     def close(self) -> None:
         """Sync and close the run log; the manifest (still incomplete unless :meth:`finish`
         follows) records how many runs are done. Idempotent. After a SIGKILL, which skips
         this, ``routes.jsonl`` alone says what was finished."""
-        if self._log is not None:
-            with contextlib.suppress(OSError):
-                self._log.flush()
-                os.fsync(self._log.fileno())
-            with contextlib.suppress(OSError):
-                self._log.close()
-            self._log = None
+        was_open = bool(self._journals)
+        super().close()
+        if was_open and self.started:
             with contextlib.suppress(OutputError):
                 self._write_manifest()
 

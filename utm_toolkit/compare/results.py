@@ -11,6 +11,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..io.limits import MAX_COORD_M, MAX_RUNS, MAX_SEED, MAX_SUMMED
+from ..io.schema import Int, List, Map, Num, Obj, Opt, Str, check_shape
+from ..planners.base import Status
+
+#: The statuses a run can end with.
+STATUSES = tuple(s.value for s in Status)
+
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
@@ -46,28 +53,43 @@ class RunRecord:
         return (self.scenario, self.config, self.run)
 
     @staticmethod
-    def from_line(obj: dict[str, Any]) -> RunRecord:
-        """The record of one ``routes.jsonl`` line (which carries every field of the row:
-        the route's ``utm plan --json`` fields plus ``scenario``, ``config``, ``run``,
-        ``seed``, ``options``, ``airspace``).
+    def from_line(obj: Any, where: str = "run line") -> RunRecord:
+        """The record of one run's line (``routes.jsonl``, a study's journal), which carries
+        every field of the row: the route's ``utm plan --json`` fields plus ``scenario``,
+        ``config``, ``run``, ``seed``, ``options``, ``airspace``. The one reader of a run's
+        line: its shape (:data:`RUN_LINE`) is checked before any field is used; the length
+        is NaN unless the run is solved, a missing clearance or expansion count is None.
 
         Raises
         ------
-        KeyError, TypeError, ValueError
-            For a line that is not one of ours.
+        InputError
+            For a line that is not a run's (one line naming ``where`` and the field).
         """
-        def num(v: Any) -> float:
-            return math.nan if v is None else float(v)
-
+        check_shape(obj, RUN_LINE, where)
+        status = obj["status"]
+        length = obj.get("length_m")
         exp = obj.get("expansions")
         clr = obj.get("min_clearance_m")
         return RunRecord(
-            str(obj["scenario"]), str(obj["planner"]), str(obj["config"]),
-            json.dumps(dict(obj["options"]), sort_keys=True, default=str), int(obj["run"]),
-            int(obj["seed"]), str(obj["status"]),
-            num(obj.get("length_m")), float(obj["time_ms"]),
-            None if exp is None else int(exp), None if clr is None else float(clr),
-            str(obj.get("message", "")), str(obj.get("airspace", "levels")))
+            obj["scenario"], obj["planner"], obj["config"],
+            json.dumps(obj["options"], sort_keys=True, default=str), obj["run"], obj["seed"],
+            status, float(length) if status == "solved" and length is not None else math.nan,
+            float(obj["time_ms"]), exp, None if clr is None else float(clr),
+            obj.get("message", ""), obj.get("airspace", "levels"))
+
+
+#: The shape of a run's line (``routes.jsonl``, a study's journal), checked by
+#: :meth:`RunRecord.from_line` before any field is used: times, lengths and clearances
+#: finite and within :data:`~utm_toolkit.io.limits.MAX_SUMMED` (they are summed over runs).
+RUN_LINE = Obj(
+    {"scenario": Str(max_chars=10_000), "planner": Str(max_chars=10_000),
+     "config": Str(max_chars=100_000), "run": Int(0, MAX_RUNS), "seed": Int(0, MAX_SEED),
+     "options": Map(), "status": Str(STATUSES), "time_ms": Num(0.0, MAX_SUMMED),
+     "waypoints": List(List(Num(-MAX_COORD_M, MAX_COORD_M), size=3))},
+    optional={"length_m": Opt(Num(0.0, MAX_SUMMED)), "expansions": Opt(Int(0, 2**63 - 1)),
+              "min_clearance_m": Opt(Num(-MAX_SUMMED, MAX_SUMMED)),
+              "margin_m": Opt(Num(0.0, MAX_SUMMED)), "message": Str(),
+              "airspace": Str(max_chars=1000)})
 
 
 @dataclass(frozen=True)

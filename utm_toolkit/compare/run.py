@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -12,14 +11,11 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..errors import InputError, interruption
-from ..io.limits import MAX_RUNS
-from ..planners.base import FAILED, SOLVED, Airspace
+from ..io.inputs import shown
+from ..io.limits import MAX_CONFIGS, MAX_RUNS, MAX_SEED
+from ..planners.base import FAILED, Airspace
 from .results import ComparisonResult, RunRecord
 from .scenario import Scenario
-
-#: A registered name, a planner class (not registered, e.g. from a notebook), or either
-#: with its options.
-PlannerSpec = str | type | tuple[str | type, Mapping[str, Any]]
 
 
 @dataclass(frozen=True)
@@ -48,6 +44,11 @@ class PlannerConfig:
         return f"{self.name}[{inner}]"
 
 
+#: A registered name, a planner class (not registered, e.g. from a notebook), or either
+#: with its options; or a configuration already made.
+PlannerSpec = str | type | tuple[str | type, Mapping[str, Any]] | PlannerConfig
+
+
 def normalize_planners(planners: Sequence[PlannerSpec]) -> list[PlannerConfig]:
     """Planner specs -> configurations, validated against the registry.
 
@@ -56,14 +57,21 @@ def normalize_planners(planners: Sequence[PlannerSpec]) -> list[PlannerConfig]:
     UnknownNameError
         An unknown planner or option (the message lists the valid ones).
     InputError
-        An option of the wrong type or out of range, an empty list or a duplicate.
+        An option of the wrong type or out of range, an empty list, a duplicate or more
+        than :data:`~utm_toolkit.io.limits.MAX_CONFIGS` of them.
     """
     if isinstance(planners, str) or not planners:
         raise InputError("planners must be a non-empty list of names or (name, options) pairs")
+    if len(planners) > MAX_CONFIGS:
+        raise InputError(f"{len(planners)} planner configurations; at most {MAX_CONFIGS} "
+                         "may be compared at once")
     out: list[PlannerConfig] = []
+    labels: set[str] = set()
     for spec in planners:
         target, opts = spec, {}
-        if isinstance(spec, tuple | list) and len(spec) == 2 and isinstance(spec[1], Mapping):
+        if isinstance(spec, PlannerConfig):
+            target, opts = spec.cls or spec.name, dict(spec.options)
+        elif isinstance(spec, tuple | list) and len(spec) == 2 and isinstance(spec[1], Mapping):
             target, opts = spec[0], dict(spec[1])
         if isinstance(target, str):
             cfg = PlannerConfig(target, opts)
@@ -71,27 +79,142 @@ def normalize_planners(planners: Sequence[PlannerSpec]) -> list[PlannerConfig]:
                 and callable(getattr(target, "plan", None)):
             cfg = PlannerConfig(str(getattr(target, "name")), opts, cls=target)  # noqa: B009
         else:
-            raise InputError(f"planner spec {spec!r}: expected a name, a planner class, or "
-                             "(name or class, {options})")
+            raise InputError(f"planner spec {shown(spec)}: expected a name, a planner class, "
+                             "or (name or class, {options})")
         cfg.make()  # validates name and options now, not mid-run
-        if any(c.label == cfg.label for c in out):
-            raise InputError(f"planner {cfg.label!r} is listed twice")
+        if cfg.label in labels:
+            raise InputError(f"planner {shown(cfg.label)} is listed twice")
+        labels.add(cfg.label)
         out.append(cfg)
     return out
 
 
-def _num(v: Any) -> float | None:
-    if v is None:
-        return None
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
+@dataclass(frozen=True)
+class Checked:
+    """A comparison that :func:`check_comparison` accepted."""
+
+    scenarios: tuple[Scenario, ...]
+    configs: tuple[PlannerConfig, ...]
+    #: One validated instance per configuration (by label), reused over scenarios.
+    instances: Mapping[str, Any]
+    runs: int
+    seed: int
+
+    @property
+    def total(self) -> int:
+        """Runs of the comparison (scenarios x configurations x runs)."""
+        return len(self.scenarios) * len(self.configs) * self.runs
+
+
+def check_comparison(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec],
+                     runs: int, seed: int) -> Checked:
+    """The one validation of a comparison, before any run, wherever it runs (here or on
+    the study engine): ``runs`` in [1, MAX_RUNS], seeds ``seed .. seed + runs - 1`` in
+    [0, MAX_SEED], unique scenario names, planners validated against the registry, at most
+    :data:`~utm_toolkit.io.limits.MAX_RUNS` runs, every planner able to honour every
+    scenario's airspace.
+
+    Raises
+    ------
+    InputError / UnknownNameError
+        Naming the first thing that is wrong.
+    """
+    runs = _integer(runs, "runs", 1, MAX_RUNS)
+    seed = _integer(seed, "seed", 0, MAX_SEED - runs + 1)
+    scenarios = tuple(scenarios)
+    if not scenarios:
+        raise InputError("compare needs at least one scenario")
+    names = [s.name for s in scenarios]
+    if len(set(names)) < len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise InputError(f"scenario names must be unique; repeated: {shown(', '.join(dup))}")
+    configs = tuple(normalize_planners(planners))
+    total = len(scenarios) * len(configs) * runs
+    if total > MAX_RUNS:
+        raise InputError(f"{len(scenarios)} scenarios x {len(configs)} planners x {runs} runs "
+                         f"= {total} runs, more than the {MAX_RUNS} a comparison may have")
+    instances = {c.label: c.make() for c in configs}
+    # Every planner in the scenarios' airspaces, or the comparison would compare problems.
+    for sc in scenarios:
+        air = Airspace.parse(sc.airspace)
+        for c in configs:
+            if air.kind not in instances[c.label].specs.airspaces:
+                raise InputError(f"planner {c.label!r} cannot honour airspace {air} of "
+                                 f"scenario {sc.name!r}; compare planners in one airspace "
+                                 "they all support")
+    return Checked(scenarios, configs, instances, runs, seed)
+
+
+def _integer(value: Any, what: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise InputError(f"{what} {shown(value)} must be an integer from {lo} to {hi}")
+    return value
 
 
 #: A finished run as ``routes.jsonl`` holds it, by its key ``(scenario, config, run)``.
 RunLines = Mapping[tuple[str, str, int], Mapping[str, Any]]
+
+#: The ``utm plan --json`` fields a run's line carries (DESIGN.md contract).
+ROUTE_FIELDS = ("planner", "status", "length_m", "time_ms", "expansions", "waypoints",
+                "margin_m", "min_clearance_m", "message")
+
+
+def run_one(instance: Any, config: PlannerConfig, scenario: Scenario, run: int, seed: int,
+            smooth: bool = True, on_error: Literal["record", "raise"] = "record"
+            ) -> tuple[RunRecord, dict[str, Any]]:
+    """The one run step of every comparison and study: ``plan(problem)`` then
+    :func:`~utm_toolkit.planners.run.finish` (shortening, certification).
+
+    Returns ``(row, line)``: the run's line (what ``routes.jsonl`` holds: scenario,
+    planner, config, run, seed, options, airspace and the ``utm plan --json`` fields) and
+    its tidy row, read from the line by :meth:`RunRecord.from_line` (so a row made now and
+    one read back from a run log are the same). A planner's exception is data, a ``failed``
+    run carrying its first line (``on_error="record"``), or propagates (``"raise"``); an
+    interruption (SIGINT/SIGTERM, even wrapped by native code) always propagates.
+    """
+    from ..planners.run import finish
+
+    problem = scenario.problem(seed)
+    head = {"scenario": scenario.name, "planner": config.name, "config": config.label,
+            "run": run, "seed": seed,
+            "options": json.loads(json.dumps(dict(config.options), default=str)),
+            "airspace": str(problem.space)}
+    t0 = time.perf_counter()
+    try:
+        res = finish(instance.plan(problem), problem, smooth)
+    except Exception as exc:  # a planner's failure is data, not a crash
+        intr = interruption(exc)
+        if intr is not None:  # a signal that native code wrapped
+            raise intr from None
+        if on_error == "raise":
+            raise
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        return _failed(head, t0, problem, f"{type(exc).__name__}: {first}")
+    obj = res.to_json()
+    line = dict(head, **{k: obj[k] for k in ROUTE_FIELDS})
+    try:
+        line = json.loads(json.dumps(line, allow_nan=False, default=_plain))
+        return RunRecord.from_line(line, "the planner's result"), line
+    except (ValueError, TypeError) as exc:  # a route that is not one (NaN, out of bounds)
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return _failed(head, t0, problem, f"InvalidResult: {first}")
+
+
+def _failed(head: Mapping[str, Any], t0: float, problem: Any, message: str
+            ) -> tuple[RunRecord, dict[str, Any]]:
+    line: dict[str, Any] = dict(
+        head, status=FAILED.value, length_m=None, time_ms=(time.perf_counter() - t0) * 1e3,
+        expansions=None, waypoints=[], margin_m=float(problem.max_margin_m),
+        min_clearance_m=None, message=message)
+    return RunRecord.from_line(line, "a failed run"), line
+
+
+def _plain(v: Any) -> Any:
+    """numpy scalars (an expansion count, a coordinate) as the JSON numbers they are."""
+    item = getattr(v, "item", None)
+    if callable(item):
+        return item()
+    raise TypeError(f"{type(v).__name__} is not JSON")
 
 
 def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs: int = 1,
@@ -105,7 +228,8 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
     paired across planners. Each route is certified like :func:`utm_toolkit.plan` does (its
     FCL clearance measured when the scenario has a World). A planner that raises inside
     ``plan`` gets a ``failed`` row carrying the exception's message and the comparison goes
-    on (``on_error="record"``), or the exception propagates (``on_error="raise"``).
+    on (``on_error="record"``), or the exception propagates (``on_error="raise"``). Each run
+    is :func:`run_one`, the study engine's step too.
 
     Parameters
     ----------
@@ -116,7 +240,7 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
     runs
         Runs per planner and scenario (>= 1); deterministic planners repeat identically.
     seed
-        Base seed.
+        Base seed (>= 0; ``seed + runs - 1`` at most ``MAX_SEED``).
     progress
         Show a tqdm progress bar on stderr.
     warmup
@@ -139,124 +263,49 @@ def compare(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec], runs
     InputError / UnknownNameError
         Bad planners, options, runs or scenario names (before anything runs).
     """
-    from ..planners.run import finish
-
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise InputError(f"runs {runs!r} must be an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(f"seed {seed!r} must be an integer >= 0")
-    if runs > MAX_RUNS:
-        raise InputError(f"runs {runs} is more than the {MAX_RUNS} runs a comparison may have")
     if on_error not in ("record", "raise"):
         raise InputError(f"on_error {on_error!r}: expected 'record' or 'raise'")
-    scenarios = list(scenarios)
-    if not scenarios:
-        raise InputError("compare needs at least one scenario")
-    names = [s.name for s in scenarios]
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
-        raise InputError(f"scenario names must be unique; repeated: {', '.join(sorted(dup))}")
-    configs = normalize_planners(planners)
-    total = len(scenarios) * len(configs) * runs
-    if total > MAX_RUNS:
-        raise InputError(f"{len(scenarios)} scenarios x {len(configs)} planners x {runs} runs "
-                         f"= {total} runs, more than the {MAX_RUNS} a comparison may have")
+    chk = check_comparison(scenarios, planners, runs, seed)
+    scs, configs, instances = chk.scenarios, chk.configs, chk.instances
     done = done or {}
-    # One instance per configuration, reused over scenarios (preparation is cached on the
-    # worlds and grids anyway).
-    instances = {c.label: c.make() for c in configs}
-    # Every planner in the scenarios' airspaces, or the comparison would compare problems.
-    for sc in scenarios:
-        air = Airspace.parse(sc.airspace)
-        for c in configs:
-            if air.kind not in instances[c.label].specs.airspaces:
-                raise InputError(f"planner {c.label!r} cannot honour airspace {air} of "
-                                 f"scenario {sc.name!r}; compare planners in one airspace "
-                                 "they all support")
-
     if warmup:
         for c in configs:
-            if all((sc.name, c.label, r) in done for sc in scenarios for r in range(runs)):
+            if all((sc.name, c.label, r) in done for sc in scs for r in range(chk.runs)):
                 continue  # nothing left to time
             # A failure here shows up again in the timed runs, where it is recorded.
             with contextlib.suppress(Exception):
-                instances[c.label].plan(scenarios[0].problem(seed))
+                instances[c.label].plan(scs[0].problem(chk.seed))
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=total, file=sys.stderr, unit="run", desc="compare")
+        bar = tqdm(total=chk.total, file=sys.stderr, unit="run", desc="compare")
     rows: list[RunRecord] = []
     routes: list[dict[str, Any]] = []
     t_start = time.perf_counter()
     try:
-        for sc in scenarios:
+        for sc in scs:
             for cfg in configs:
-                opts_json = json.dumps(dict(cfg.options), sort_keys=True, default=str)
-                for r in range(runs):
+                for r in range(chk.runs):
                     old = done.get((sc.name, cfg.label, r))
+                    line: dict[str, Any]
                     if old is not None:
-                        routes.append(dict(old))
-                        rows.append(RunRecord.from_line(routes[-1]))
-                        if bar is not None:
-                            bar.update(1)
-                        continue
-                    run_seed = seed + r
-                    problem = sc.problem(run_seed)
-                    air_text = str(problem.space)
-                    head = {"scenario": sc.name, "planner": cfg.name, "config": cfg.label,
-                            "run": r, "seed": run_seed, "options": json.loads(opts_json),
-                            "airspace": air_text}
-                    t0 = time.perf_counter()
-                    try:
-                        res = finish(instances[cfg.label].plan(problem), problem, smooth)
-                    except Exception as exc:  # a planner's failure is data, not a crash
-                        intr = interruption(exc)
-                        if intr is not None:  # a signal that native code wrapped
-                            raise intr from None
-                        if on_error == "raise":
-                            raise
-                        msg = str(exc).splitlines()[0] if str(exc) else ""
-                        ms = (time.perf_counter() - t0) * 1e3
-                        rows.append(RunRecord(
-                            sc.name, cfg.name, cfg.label, opts_json, r, run_seed, FAILED,
-                            math.nan, ms, None, None, f"{type(exc).__name__}: {msg}", air_text))
-                        routes.append(dict(head, **_failed_json(cfg.name, ms, rows[-1].message,
-                                                                problem.max_margin_m)))
+                        line = dict(old)
+                        row = RunRecord.from_line(line)
                     else:
-                        length = res.length_m if res.status == SOLVED else math.nan
-                        rows.append(RunRecord(
-                            sc.name, cfg.name, cfg.label, opts_json, r, run_seed, res.status,
-                            float(length), float(res.time_ms),
-                            None if res.expansions is None else int(res.expansions),
-                            _num(res.min_clearance_m), res.message, air_text))
-                        routes.append(dict(head, **_route_json(res)))
-                    if on_run is not None:
-                        on_run(routes[-1])
+                        row, line = run_one(instances[cfg.label], cfg, sc, r, chk.seed + r,
+                                            smooth, on_error)
+                        if on_run is not None:
+                            on_run(line)
+                    rows.append(row)
+                    routes.append(line)
                     if bar is not None:
                         bar.update(1)
     finally:
         if bar is not None:
             bar.close()
     return ComparisonResult(
-        rows=tuple(rows), configs=tuple(configs), scenarios=tuple(s.name for s in scenarios),
-        runs=runs, seed=seed, total_time_s=time.perf_counter() - t_start,
-        time_limit_s=max(s.time_budget_s for s in scenarios), routes=tuple(routes),
+        rows=tuple(rows), configs=configs, scenarios=tuple(s.name for s in scs),
+        runs=chk.runs, seed=chk.seed, total_time_s=time.perf_counter() - t_start,
+        time_limit_s=max(s.time_budget_s for s in scs), routes=tuple(routes),
     )
-
-
-#: The ``utm plan --json`` fields a routes.jsonl line carries (DESIGN.md contract).
-ROUTE_FIELDS = ("planner", "status", "length_m", "time_ms", "expansions", "waypoints",
-                "margin_m", "min_clearance_m", "message")
-
-
-def _route_json(res: Any) -> dict[str, Any]:
-    obj = res.to_json()
-    return {k: obj[k] for k in ROUTE_FIELDS}
-
-
-def _failed_json(planner: str, time_ms: float, message: str, margin_m: float
-                 ) -> dict[str, Any]:
-    return {"planner": planner, "status": FAILED.value, "length_m": None, "time_ms": time_ms,
-            "expansions": None, "waypoints": [], "margin_m": margin_m,
-            "min_clearance_m": None, "message": message}

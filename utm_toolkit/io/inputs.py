@@ -40,6 +40,10 @@ MAX_BYTES: dict[str, int] = {
     "goals file": 1 * MB,
     "demand file": 256 * MB,      # utm traffic --demand CSV
     "study file": 1 * MB,         # utm sweep STUDY.yaml
+    # read back from our own folders (io/journal.py): a comparison of MAX_RUNS runs, a task
+    "run log": 2 * GB,            # utm compare --out DIR/routes.jsonl
+    "study journal": 256 * MB,    # a task's runs/task=N/_journal.jsonl
+    "Parquet part": 256 * MB,     # a task's runs/task=N/part-0.parquet
     # geodata (geometry/loaders/_input.py): a file this large already needs many GB to load
     "OpenStreetMap file": 2 * GB,
     "GeoJSON file": 1 * GB,

@@ -53,6 +53,29 @@ MAX_RUNS = 1_000_000
 MAX_PAIRS = 100_000
 #: Most flights of one traffic demand (generated or read from a file).
 MAX_FLIGHTS = 100_000
+#: Most planner (or traffic strategy) configurations one comparison or study compares.
+MAX_CONFIGS = 1000
+#: Priority classes of traffic demand are integers in [0, MAX_PRIORITY].
+MAX_PRIORITY = 1000
+#: Longest traffic duration (s): a demand window, a flight's largest delay.
+MAX_DURATION_S = 1e7
+
+# ---------------------------------------------------------------------------- studies
+#: Most cells (combinations of worlds and grid values) one study may have; counted from the
+#: lengths of its axes before any value is checked or any cell is made.
+MAX_STUDY_CELLS = 10_000
+#: Most runs (cells x pairs x configurations x repetitions) one study may have; counted
+#: before any world is loaded.
+MAX_STUDY_RUNS = 1_000_000
+#: Values of one study grid axis (margins, airspaces, regulations, flights, separations).
+MAX_GRID_VALUES = 1000
+#: Repetitions (``runs``) of one study.
+MAX_REPETITIONS = 10_000
+#: Largest magnitude of a number that is summed or averaged with many others: run times
+#: (ms), route lengths and clearances (m) read back from run logs, traffic metrics, priority
+#: shares. A sum of MAX_RUNS such numbers stays finite (and far from float64's range), so
+#: a summary or a normalisation never turns into inf or NaN.
+MAX_SUMMED = 1e12
 
 # ---------------------------------------------------------------------------- simulation
 #: Smallest control period (s) of the flight simulator (a 1 kHz loop).

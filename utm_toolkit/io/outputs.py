@@ -11,11 +11,12 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
+import shutil
 import stat
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from ..errors import OutputError
 from .inputs import _kind_of_mode, shown
@@ -176,6 +177,27 @@ def atomic_write(path: str | os.PathLike[str], data: bytes | str, what: str) -> 
     with atomic_path(path, what) as tmp, open(tmp, "wb") as fh:
         fh.write(raw)
     return Path(path)
+
+
+def atomic_dir(path: str | os.PathLike[str], fill: Callable[[Path], Any], what: str) -> Path:
+    """Fill a fresh temporary folder beside ``path`` with ``fill(tmp)``, then put it in
+    place of ``path`` (a folder of figures: a reader sees the old one or the whole new one);
+    on any error the temporary folder is removed and ``path`` left as it was."""
+    target = Path(path)
+    tmp = temp_path(target)
+    try:
+        tmp.mkdir()
+        fill(tmp)
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise OutputError(f"{what} {_name(os.fspath(target))}: cannot write ({_why(exc)})"
+                          ) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    fsync_dir(target.parent if str(target.parent) else Path("."))
+    return target
 
 
 def remove_temp_files(folder: str | os.PathLike[str]) -> int:

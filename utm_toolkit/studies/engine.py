@@ -36,6 +36,7 @@ import logging
 import os
 import re
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +66,90 @@ def check_address(address: str) -> str:
         raise EngineError(f"--scheduler {address!r}: expected tcp://HOST:PORT, e.g. "
                           "tcp://127.0.0.1:8786")
     return f"tcp://{m.group(1)}:{int(m.group(2))}"
+
+
+#: Largest first message (bytes) a scheduler's handshake may be (it is about 60 bytes).
+MAX_HANDSHAKE_BYTES = 1 << 16
+
+
+def check_handshake(address: str, timeout_s: float) -> None:
+    """Connect to ``tcp://HOST:PORT`` and read the Dask handshake its server sends first,
+    all within ``timeout_s`` (a refused connection is tried again until then, as for a
+    scheduler still starting).
+
+    Raises
+    ------
+    EngineError
+        One line: nothing listens there, the server sent nothing (or too little) in time,
+        closed the connection, or sent something that is not a Dask handshake.
+    """
+    import socket
+    import struct
+
+    m = re.fullmatch(r"tcp://\[?([^\]]*)\]?:(\d+)", address)
+    if m is None:
+        raise EngineError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    host, port = m.group(1), int(m.group(2))
+    deadline = time.monotonic() + timeout_s
+    where = f"--scheduler {address}"
+
+    def left() -> float:
+        r = deadline - time.monotonic()
+        if r <= 0:
+            raise TimeoutError
+        return r
+
+    def recv(sock: socket.socket, n: int) -> bytes:
+        got = bytearray()
+        while len(got) < n:
+            sock.settimeout(left())
+            chunk = sock.recv(n - len(got))
+            if not chunk:
+                raise EngineError(f"{where}: the server closed the connection before its "
+                                  "Dask handshake; is it a Dask scheduler?")
+            got += chunk
+        return bytes(got)
+
+    delay = 0.01
+    while True:
+        try:
+            sock = socket.create_connection((host, port), timeout=left())
+            break
+        except (TimeoutError, ConnectionRefusedError) as exc:
+            if time.monotonic() + delay >= deadline:
+                why = "connection refused" if isinstance(exc, ConnectionRefusedError) \
+                    else "timed out"
+                raise EngineError(f"{where}: no Dask scheduler answered within "
+                                  f"{timeout_s:g} s ({why}); start one with `dask scheduler "
+                                  "--host 127.0.0.1` or leave out --scheduler") from None
+            time.sleep(delay)
+            delay = min(0.5, delay * 2)
+        except OSError as exc:
+            raise EngineError(f"{where}: cannot connect ({exc.strerror or exc}); start a "
+                              "scheduler with `dask scheduler --host 127.0.0.1` or leave out "
+                              "--scheduler") from None
+    try:
+        with sock:
+            (n,) = struct.unpack("Q", recv(sock, 8))
+            if not 0 < n <= MAX_HANDSHAKE_BYTES:
+                raise ValueError(f"a first message of {n} bytes")
+            from distributed.protocol.core import loads
+            from distributed.protocol.utils import unpack_frames
+
+            frames, buffers = unpack_frames(recv(sock, n), partial=True)
+            msg = loads(frames, deserialize=False) if not buffers else None
+            if not isinstance(msg, dict) or "pickle-protocol" not in msg:
+                raise ValueError("not a handshake")
+    except TimeoutError:
+        raise EngineError(f"{where}: the server accepted the connection but sent no Dask "
+                          f"handshake within {timeout_s:g} s; is it a Dask scheduler?"
+                          ) from None
+    except EngineError:
+        raise
+    except Exception as exc:  # whatever the garbage made the decoder raise
+        why = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+        raise EngineError(f"{where}: the server answered, but not with a Dask handshake "
+                          f"({why}); is it a Dask scheduler?") from None
 
 
 def check_workers(workers: Any) -> int | None:
@@ -182,9 +267,16 @@ class Engine:
         from distributed import Client
 
         t = self.connect_timeout_s
+        assert self.scheduler is not None
+        deadline = time.monotonic() + t
+        # distributed's own connect waits for the peer's handshake without a timeout (a
+        # server that accepts and says nothing hangs it; one that sends garbage ends in a
+        # traceback): the handshake is read here first, within the timeout.
+        check_handshake(self.scheduler, t)
         try:
-            self.client = Client(self.scheduler, timeout=t, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
+            self.client = Client(self.scheduler, set_as_default=False,
+                                 timeout=max(0.5, deadline - time.monotonic()))
+        except Exception as exc:
             why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise EngineError(f"--scheduler {self.scheduler}: no Dask scheduler answered "
                               f"within {t:g} s ({why[:120]}); start one with `dask scheduler "

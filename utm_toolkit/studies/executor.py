@@ -114,7 +114,7 @@ def execute(engine: Engine, jobs: Sequence[Job], sink: Sink, *, total_runs: int,
         by_attempt[attempt] = by_attempt.get(attempt, 0) + 1
         sink.on_row(task, row)
         out.runs_new += 1
-        if str(row["row"].get("status")) == "failed":
+        if str((row.get("line") or row.get("row") or {}).get("status")) == "failed":
             out.runs_failed += 1
         if bar is not None:
             bar.update(1)

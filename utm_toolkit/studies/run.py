@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -12,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..io.outputs import atomic_dir, atomic_path, atomic_write
 from .engine import DEFAULT_CONNECT_TIMEOUT_S, Engine, EngineError
 from .executor import Job, Outcome, execute
 from .plan import (
@@ -25,13 +25,12 @@ from .plan import (
     traffic_cells,
 )
 from .spec import PlannerStudy, Study, TrafficStudy
-from .store import LOGS, ResultStore, atomic_dir, atomic_text, atomic_write
+from .store import LOGS, ResultStore, read_parts_of
 from .tasks import (
     PlannerBatch,
     PlannerItem,
     TrafficBatch,
     TrafficItem,
-    record_from_line,
     run_planner_batch,
     run_traffic_batch,
 )
@@ -65,6 +64,8 @@ class StudyResult:
     files: tuple[str, ...]
     engine: Mapping[str, Any]
     outcome: Outcome
+    #: A resumed study that was already complete (its folder was left as it was).
+    nothing_left: bool = False
 
     def comparison(self, cell: int = 0) -> ComparisonResult:
         """A planner study's cell as the ComparisonResult :func:`utm_toolkit.compare.compare`
@@ -73,7 +74,7 @@ class StudyResult:
 
         if not isinstance(self.study, PlannerStudy):
             raise InputError("comparison() is for planner studies")
-        df = read_parts(ResultStore(self.out_dir, None).parts(), "planners")
+        df = read_parts(read_parts_of(self.out_dir), "planners")
         return comparison(df[df["cell"] == cell], self.study.planners, self.study.runs,
                           self.study.seed, self.study.time_budget_s)
 
@@ -131,15 +132,18 @@ def run_study(study: PlannerStudy | TrafficStudy, out: str | os.PathLike[str], *
               workers: int | None = None, scheduler: str | None = None,
               resume: bool = False, progress: bool = False, figures: bool = True,
               connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
-              engine: Engine | None = None) -> StudyResult:
+              engine: Engine | None = None, overwrite: bool = False) -> StudyResult:
     """Run a study on the engine into the folder ``out`` (see :mod:`.store` for its files).
 
     The folder is checked first (a new study needs an empty or missing one; ``resume``
-    continues the interrupted run of the same study in it), then the worlds are loaded and
-    the pairs drawn, then the engine starts (``workers`` local processes, or the cluster at
-    ``scheduler``; or the given ``engine``). Each run is journalled as it finishes; a task
-    whose worker died is retried elsewhere; at the end the final tables and figures are
-    written and the folder is marked complete.
+    continues the interrupted run of the same study in it, every file it reads back
+    validated; ``overwrite`` removes a study's files from it first), then the worlds are
+    loaded and the pairs drawn, then the engine starts (``workers`` local processes, or the
+    cluster at ``scheduler``; or the given ``engine``). Each run is journalled as it
+    finishes; a task whose worker died is retried elsewhere; at the end the final tables and
+    figures are written and the folder is marked complete. Resuming a complete study has
+    nothing left to do: its tables are read back and its folder left as it is
+    (``StudyResult.nothing_left``).
 
     Raises
     ------
@@ -151,7 +155,7 @@ def run_study(study: PlannerStudy | TrafficStudy, out: str | os.PathLike[str], *
     UTMError
         A world that does not load, pairs that cannot be drawn, ...
     """
-    store = ResultStore.open(out, study, resume)
+    store = ResultStore.open(out, study, resume, overwrite)
     outcome = Outcome()
     info: Mapping[str, Any] = {"workers": 0}
     try:
@@ -173,7 +177,7 @@ def run_study(study: PlannerStudy | TrafficStudy, out: str | os.PathLike[str], *
         known = store.batch or study.batch
         plan = make_plan(known) if known else None
         if plan is not None and all(store.task_done(t.id) for t in plan.tasks):
-            store.start(study, plan, info)
+            store.start(study, plan, info)  # a complete study is only checked
         else:
             with _engine(engine, workers, scheduler, connect_timeout_s,
                          store.path / LOGS) as eng:
@@ -188,12 +192,16 @@ def run_study(study: PlannerStudy | TrafficStudy, out: str | os.PathLike[str], *
     complete = all(store.task_done(t.id) for t in plan.tasks)
     results = summary = tests = None
     files: list[str] = []
-    if complete:
+    if store.complete:  # resumed with nothing left to do: read, not rewritten
+        results, summary, tests, _ = _final_tables(store, study, plan)
+        files = [f for f in store.manifest.get("files", []) if f != "study.json"]
+    elif complete:
         results, summary, tests, files = _write_final(store, study, plan, figures)
         store.mark_complete(files)
     done = sum(len(t.runs) for t in plan.tasks if store.task_done(t.id))
     return StudyResult(study, plan, store.path, complete, n_runs, done, results, summary,
-                       tests, tuple(store.failures()), tuple(files), info, outcome)
+                       tests, tuple(store.failures()), tuple(files), info, outcome,
+                       store.complete)
 
 
 def _execute_study(study: Study, plan: StudyPlan, store: ResultStore, sources: Sequence[Any],
@@ -238,33 +246,46 @@ def _engine(engine: Engine | None, workers: int | None, scheduler: str | None,
     return Engine(workers, scheduler, connect_timeout_s=timeout, log_dir=log_dir)
 
 
+def _final_tables(store: ResultStore, study: Study, plan: StudyPlan
+                  ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """``(rows, results, summary, wilcoxon)`` from the finished tasks' parts."""
+    from . import tables as tb
+
+    df = tb.read_parts(store.parts(), plan.kind)
+    if isinstance(study, PlannerStudy):
+        labels = [c.label for c in study.planners]
+        return (tb.planner_results(df), *tb.planner_tables(df, plan, labels), df)
+    assert isinstance(study, TrafficStudy)
+    labels = [s.label for s in study.strategies]
+    return (tb.traffic_results(df), *tb.traffic_tables(df, plan, labels), df)
+
+
 def _write_final(store: ResultStore, study: Study, plan: StudyPlan, figures: bool
                  ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, list[str]]:
     """The final tables and figures, each file written atomically."""
     from . import tables as tb
 
-    df = tb.read_parts(store.parts(), plan.kind)
+    results, summary, tests, df = _final_tables(store, study, plan)
     out = store.path
     files = ["results.parquet", "results.csv", "summary.csv", "wilcoxon.csv"]
     if isinstance(study, PlannerStudy):
         labels = [c.label for c in study.planners]
-        results = tb.planner_results(df)
-        summary, tests = tb.planner_tables(df, plan, labels)
-        atomic_text(out / "routes.jsonl", tb.routes_lines(df))
+        atomic_write(out / "routes.jsonl", tb.routes_lines(df), "routes.jsonl")
         files.append("routes.jsonl")
         draw: Callable[[Path], Any] = lambda d: tb.planner_figures(df, plan, labels, d)  # noqa: E731
     else:
         assert isinstance(study, TrafficStudy)
         labels = [s.label for s in study.strategies]
-        results = tb.traffic_results(df)
-        summary, tests = tb.traffic_tables(df, plan, labels)
         draw = lambda d: tb.traffic_figures(df, plan, labels, d)  # noqa: E731
-    atomic_write(out / "results.parquet", lambda p: results.to_parquet(p, index=False))
-    atomic_write(out / "results.csv", lambda p: results.to_csv(p, index=False))
-    atomic_write(out / "summary.csv", lambda p: summary.to_csv(p, index=False))
-    atomic_write(out / "wilcoxon.csv", lambda p: tests.to_csv(p, index=False))
+    for name, table in (("results.parquet", results), ("results.csv", results),
+                        ("summary.csv", summary), ("wilcoxon.csv", tests)):
+        with atomic_path(out / name, name) as tmp:
+            if name.endswith(".parquet"):
+                table.to_parquet(tmp, index=False)
+            else:
+                table.to_csv(tmp, index=False)
     if figures:
-        atomic_dir(out / "figures", draw)
+        atomic_dir(out / "figures", draw, "figures")
         files.append("figures")
     return results, summary, tests, files
 
@@ -335,29 +356,11 @@ def run_comparison_on_engine(
         The engine did not start, or a task failed after its retries (the runs finished
         before were handed to ``on_run``; a resumed comparison skips them).
     """
-    from ..compare.results import ComparisonResult
-    from ..compare.run import normalize_planners
-    from ..planners.base import Airspace
+    from ..compare.results import ComparisonResult, RunRecord
+    from ..compare.run import check_comparison
 
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise InputError(f"runs {runs!r} must be an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise InputError(f"seed {seed!r} must be an integer")
-    scenarios = list(scenarios)
-    if not scenarios:
-        raise InputError("compare needs at least one scenario")
-    names = [s.name for s in scenarios]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise InputError(f"scenario names must be unique; repeated: {', '.join(dup)}")
-    configs = normalize_planners(planners)
-    for c in configs:
-        airs = c.make().specs.airspaces
-        for sc in scenarios:
-            if Airspace.parse(sc.airspace).kind not in airs:
-                raise InputError(f"planner {c.label!r} cannot honour airspace "
-                                 f"{Airspace.parse(sc.airspace)} of scenario {sc.name!r}; "
-                                 "compare planners in one airspace they all support")
+    chk = check_comparison(scenarios, planners, runs, seed)
+    scenarios, configs, runs, seed = list(chk.scenarios), chk.configs, chk.runs, chk.seed
     done = dict(done or {})
     # Runs in compare's order; tasks group runs of one world, problem settings and
     # configuration (one planner instance per task).
@@ -409,18 +412,12 @@ def run_comparison_on_engine(
     rows, routes = [], []
     for i, (si, ci, r) in enumerate(order):
         key3 = (scenarios[si].name, configs[ci].label, r)
-        if key3 in done:
-            line = dict(done[key3])
-            rec = record_from_line(line)
-        else:
-            out = sink.rows[i]
-            line = dict(out["line"])
-            rec = _record(out["row"])
-        rows.append(rec)
+        line = dict(done[key3]) if key3 in done else dict(sink.rows[i]["line"])
+        rows.append(RunRecord.from_line(line))
         routes.append(line)
     return ComparisonResult(
-        rows=tuple(rows), configs=tuple(configs), scenarios=tuple(names), runs=runs,
-        seed=seed, total_time_s=time.perf_counter() - t0,
+        rows=tuple(rows), configs=tuple(configs), scenarios=tuple(s.name for s in scenarios),
+        runs=runs, seed=seed, total_time_s=time.perf_counter() - t0,
         time_limit_s=max(s.time_budget_s for s in scenarios), routes=tuple(routes))
 
 
@@ -431,12 +428,3 @@ def _regulation(reg: Any) -> str | None:
         return reg
     raise InputError(f"regulation {reg!r}: the engine takes regulation profiles by name or "
                      "file, not as objects")
-
-
-def _record(row: Mapping[str, Any]) -> Any:
-    from ..compare.results import RunRecord
-
-    vals = dict(row)
-    for k in ("length_m", "time_ms"):
-        vals[k] = float(vals[k]) if vals[k] is not None else math.nan
-    return RunRecord(**vals)

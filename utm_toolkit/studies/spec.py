@@ -17,6 +17,28 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError, UTMError
+from ..io.inputs import check_number, shown
+from ..io.limits import (
+    MAX_ALTITUDE_M,
+    MAX_CONFIGS,
+    MAX_COORD_M,
+    MAX_DURATION_S,
+    MAX_FLIGHTS,
+    MAX_GRID_VALUES,
+    MAX_LEVELS,
+    MAX_MARGIN_M,
+    MAX_PAIRS,
+    MAX_PRIORITY,
+    MAX_REPETITIONS,
+    MAX_RESOLUTION_M,
+    MAX_SIZE_M,
+    MAX_STUDY_CELLS,
+    MAX_STUDY_RUNS,
+    MAX_SUMMED,
+    MAX_TIME_BUDGET_S,
+    MIN_CRUISE_SPEED_M_S,
+    MIN_RESOLUTION_M,
+)
 
 #: The study file's format version, recorded in the output folder's manifest.
 FORMAT = "utm-study/1"
@@ -35,11 +57,12 @@ GRID_KEYS = {
 WORLD_KEYS = ("source", "name", "levels", "resolution_m", "origin", "bbox", "level_height_m",
               "default_height_m")
 DEMAND_KEYS = ("window_s", "vertiports", "vertiport_spacing_m", "arrivals", "priorities")
-#: Bounds that keep a typo from asking for a study no machine can run.
-MAX_RUNS = 10_000
-MAX_GRID_VALUES = 1_000
-MAX_PAIRS = 100_000
-MAX_FLIGHTS = 1_000_000
+#: Repetitions of a study (``runs``); the other bounds of a study file are those of
+#: :mod:`utm_toolkit.io.limits` (cells, runs, grid values, pairs, flights, numbers).
+MAX_RUNS = MAX_REPETITIONS
+__all__ = ["FORMAT", "KINDS", "MAX_FLIGHTS", "MAX_GRID_VALUES", "MAX_PAIRS", "MAX_RUNS",
+           "DemandSpec", "PlannerStudy", "StrategyConfig", "Study", "StudyFileError",
+           "TrafficStudy", "WorldSpec", "load_study", "parse_study"]
 
 
 class StudyFileError(InputError):
@@ -265,30 +288,53 @@ class _Validator:
 
     def integer(self, v: Any, key: str, lo: int, hi: int) -> int:
         if isinstance(v, bool) or not isinstance(v, int):
-            raise self.fail(key, f"expected an integer, got {v!r}")
+            raise self.fail(key, f"expected an integer, got {shown(v)}")
         if not lo <= v <= hi:
-            raise self.fail(key, f"{v} is out of range; expected {lo} to {hi}")
+            raise self.fail(key, f"{shown(v)} is out of range; expected {lo} to {hi}")
         return v
 
-    def number(self, v: Any, key: str, lo: float, *, lo_open: bool = False,
-               unit: str = "") -> float:
+    def number(self, v: Any, key: str, lo: float, hi: float = MAX_SUMMED, *,
+               lo_open: bool = False, unit: str = "") -> float:
+        """A finite number in [lo, hi] (``(lo, hi]`` with ``lo_open``)."""
         if isinstance(v, bool) or not isinstance(v, int | float):
-            raise self.fail(key, f"expected a number{unit and ' of ' + unit}, got {v!r}")
-        f = float(v)
-        if not math.isfinite(f) or f < lo or (lo_open and f == lo):
-            raise self.fail(key, f"{v!r}: expected a finite number {'>' if lo_open else '>='} "
-                            f"{lo:g}{unit and ' ' + unit}")
+            raise self.fail(key, f"expected a number{unit and ' of ' + unit}, got "
+                            f"{shown(v)}")
+        try:
+            f = float(v)
+        except OverflowError:  # an integer beyond float range
+            f = math.inf
+        if not (math.isfinite(f) and lo <= f <= hi) or (lo_open and f == lo):
+            raise self.fail(key, f"{shown(v)}: expected a finite number "
+                            f"{'>' if lo_open else '>='} {lo:g} and <= {hi:g}"
+                            f"{unit and ' ' + unit}")
         return f
 
     def text(self, v: Any, key: str) -> str:
         if not isinstance(v, str) or not v.strip():
-            raise self.fail(key, f"expected a non-empty string, got {v!r}")
+            raise self.fail(key, f"expected a non-empty string, got {shown(v)}")
         return v.strip()
 
     def boolean(self, v: Any, key: str) -> bool:
         if not isinstance(v, bool):
-            raise self.fail(key, f"expected true or false, got {v!r}")
+            raise self.fail(key, f"expected true or false, got {shown(v)}")
         return v
+
+    def cells(self, counts: Sequence[tuple[str, int]]) -> int:
+        """The number of cells (the product of the axes' lengths), refused above
+        :data:`~utm_toolkit.io.limits.MAX_STUDY_CELLS` before any value is checked."""
+        n = math.prod(c for _, c in counts)
+        if n > MAX_STUDY_CELLS:
+            axes = " x ".join(f"{c} {k}" for k, c in counts)
+            raise self.fail("grid", f"{axes} = {n} cells; a study may have at most "
+                            f"{MAX_STUDY_CELLS}")
+        return n
+
+    def runs_total(self, n: int, what: str) -> None:
+        """Refuse a study of more than :data:`~utm_toolkit.io.limits.MAX_STUDY_RUNS`
+        runs before any world is loaded."""
+        if n > MAX_STUDY_RUNS:
+            raise self.fail("top level", f"{what} = {n} runs; a study may have at most "
+                            f"{MAX_STUDY_RUNS}")
 
     def values(self, v: Any, key: str) -> list[Any]:
         """A grid axis: a list (or one value standing for a list of one), never empty."""
@@ -303,7 +349,7 @@ class _Validator:
         seen: list[Any] = []
         for x in vals:
             if x in seen:
-                raise self.fail(key, f"{x!r} is listed twice")
+                raise self.fail(key, f"{shown(x)} is listed twice")
             seen.append(x)
 
     def file_name(self, v: Any, key: str) -> str:
@@ -332,21 +378,26 @@ class _Validator:
         src = str(cand.resolve()) if cand.exists() else given
         name = self.text(d.get("name", given), f"{key}.name")
         opts: dict[str, Any] = {}
-        for k in ("resolution_m", "level_height_m", "default_height_m"):
+        for k, hi in (("resolution_m", MAX_RESOLUTION_M), ("level_height_m", MAX_ALTITUDE_M),
+                      ("default_height_m", MAX_ALTITUDE_M)):
             if k in d:
-                opts[k] = self.number(d[k], f"{key}.{k}", 0.0, lo_open=True, unit="m")
+                opts[k] = self.number(d[k], f"{key}.{k}", 0.0, hi, lo_open=True, unit="m")
         if "levels" in d:
             lv = d["levels"]
             if isinstance(lv, list):
-                opts["levels"] = tuple(self.number(x, f"{key}.levels", 0.0, unit="m")
-                                       for x in lv)
+                if len(lv) > MAX_LEVELS:
+                    raise self.fail(f"{key}.levels", f"{len(lv)} levels; at most {MAX_LEVELS}")
+                opts["levels"] = tuple(self.number(x, f"{key}.levels", 0.0, MAX_ALTITUDE_M,
+                                                   unit="m") for x in lv)
             else:
                 opts["levels"] = self.text(lv, f"{key}.levels")
         if "origin" in d:
             o = d["origin"]
             if not isinstance(o, list) or len(o) not in (2, 3):
-                raise self.fail(f"{key}.origin", f"expected [x, y] in metres, got {o!r}")
-            opts["origin"] = tuple(self.number(x, f"{key}.origin", -math.inf) for x in o)
+                raise self.fail(f"{key}.origin", f"expected [x, y] in metres, got "
+                                f"{shown(o)}")
+            opts["origin"] = tuple(self.number(x, f"{key}.origin", -MAX_COORD_M, MAX_COORD_M,
+                                               unit="m") for x in o)
         if "bbox" in d:
             from ..geometry.georef import parse_bbox
 
@@ -360,6 +411,8 @@ class _Validator:
         if not isinstance(v, list) or not v:
             raise self.fail(key, f"expected a non-empty list of {what} (a name, or "
                             "{name: NAME, options: {...}})")
+        if len(v) > MAX_CONFIGS:
+            raise self.fail(key, f"{len(v)} {what}; at most {MAX_CONFIGS}")
         out: list[tuple[str, dict[str, Any]]] = []
         for i, item in enumerate(v):
             k = f"{key}[{i}]"
@@ -399,8 +452,8 @@ class _Validator:
             raise self.fail("worlds", "expected a non-empty list of world sources")
         worlds = [self.world(w, f"worlds[{i}]") for i, w in enumerate(worlds_raw)]
         self.unique([w.name for w in worlds], "worlds (names)")
-        runs = self.integer(d.get("runs", 1), "runs", 1, MAX_RUNS)
-        seed = self.integer(d.get("seed", 0), "seed", 0, 2**31 - 1 - MAX_RUNS)
+        runs = self.integer(d.get("runs", 1), "runs", 1, MAX_REPETITIONS)
+        seed = self.integer(d.get("seed", 0), "seed", 0, 2**31 - 1 - MAX_REPETITIONS)
         batch_raw = d.get("batch", "auto")
         batch = None if batch_raw == "auto" else self.integer(batch_raw, "batch", 1, 100_000)
         desc = str(d.get("description", "") or "")
@@ -418,18 +471,30 @@ class _Validator:
         from ..planners.base import Airspace
 
         specs = self.configs(d["planners"], "planners", "planners")
+        margin_vals = self.values(grid.get("margin_m", 0.0), "grid.margin_m")
+        air_vals = self.values(grid.get("airspace", "levels"), "grid.airspace")
+        reg_vals = self.values(grid.get("regulation"), "grid.regulation")
+        n_cells = self.cells([("worlds", len(common["worlds"])), ("margins", len(margin_vals)),
+                              ("airspaces", len(air_vals)), ("regulations", len(reg_vals))])
+        if "pairs" in d and "pairs_file" in d:
+            raise self.fail("pairs", "give pairs or pairs_file, not both")
+        if "pairs_file" not in d:
+            n_pairs = self.integer(d.get("pairs", 10), "pairs", 1, MAX_PAIRS)
+            self.runs_total(n_cells * n_pairs * len(specs) * common["runs"],
+                            f"{n_cells} cells x {n_pairs} pairs x {len(specs)} planners x "
+                            f"{common['runs']} runs")
         self.at = "planners"
         configs = normalize_planners(specs)
-        margins = [self.number(m, "grid.margin_m", 0.0, unit="m")
-                   for m in self.values(grid.get("margin_m", 0.0), "grid.margin_m")]
+        margins = [self.number(m, "grid.margin_m", 0.0, MAX_MARGIN_M, unit="m")
+                   for m in margin_vals]
         self.unique(margins, "grid.margin_m")
         airspaces = []
-        for a in self.values(grid.get("airspace", "levels"), "grid.airspace"):
+        for a in air_vals:
             self.at = "grid.airspace"
             airspaces.append(str(Airspace.parse(self.text(a, "grid.airspace"))))
         self.unique(airspaces, "grid.airspace")
         regs: list[str | None] = []
-        for r in self.values(grid.get("regulation"), "grid.regulation"):
+        for r in reg_vals:
             if r is None:
                 regs.append(None)
                 continue
@@ -448,8 +513,6 @@ class _Validator:
                     raise self.fail("planners", f"planner {c.label!r} cannot honour airspace "
                                     f"{a} of grid.airspace (it plans in "
                                     f"{' or '.join(sorted(airs))})")
-        if "pairs" in d and "pairs_file" in d:
-            raise self.fail("pairs", "give pairs or pairs_file, not both")
         pairs_file = None
         pairs: int | None = None
         if "pairs_file" in d:
@@ -457,11 +520,15 @@ class _Validator:
             from ..compare.scenario import load_pairs_file
 
             self.at = "pairs_file"
-            load_pairs_file(pairs_file)
+            n_pairs = len(load_pairs_file(pairs_file))
+            self.runs_total(n_cells * n_pairs * len(configs) * common["runs"],
+                            f"{n_cells} cells x {n_pairs} pairs x {len(configs)} planners x "
+                            f"{common['runs']} runs")
         else:
-            pairs = self.integer(d.get("pairs", 10), "pairs", 1, MAX_PAIRS)
-        budget = self.number(d.get("time_budget_s", 10.0), "time_budget_s", 0.0, lo_open=True,
-                             unit="s")
+            pairs = n_pairs
+        # the planners' own bound (a worker refuses more): checked here, before any work
+        budget = self.number(d.get("time_budget_s", 10.0), "time_budget_s", 0.0,
+                             MAX_TIME_BUDGET_S, lo_open=True, unit="s")
         smooth = self.boolean(d.get("smooth", True), "smooth")
         return PlannerStudy(**common, planners=tuple(configs), margins_m=tuple(margins),
                             airspaces=tuple(airspaces), regulations=tuple(regs), pairs=pairs,
@@ -473,24 +540,30 @@ class _Validator:
         from ..traffic.separation import check_separation
         from ..traffic.strategies import make_strategy
 
-        strategies = []
-        for i, (name, opts) in enumerate(self.configs(d["strategies"], "strategies",
-                                                      "traffic strategies")):
-            self.at = f"strategies[{i}]"
-            make_strategy(name, **opts)
-            strategies.append(StrategyConfig(name, opts))
-        self.unique([s.label for s in strategies], "strategies")
+        specs = self.configs(d["strategies"], "strategies", "traffic strategies")
         if "flights" not in grid:
             raise self.fail("grid", "missing key 'flights' (the demand levels)")
-        flights = [self.integer(f, "grid.flights", 1, MAX_FLIGHTS)
-                   for f in self.values(grid["flights"], "grid.flights")]
-        self.unique(flights, "grid.flights")
         raw = grid.get("separation", [[30.0, 10.0]])
         if isinstance(raw, list) and len(raw) == 2 and all(
                 isinstance(x, int | float) and not isinstance(x, bool) for x in raw):
             raw = [raw]  # one pair [H, V] given alone is one value, not two
+        flight_vals = self.values(grid["flights"], "grid.flights")
+        sep_vals = self.values(raw, "grid.separation")
+        margin_vals = self.values(grid.get("margin_m", 2.0), "grid.margin_m")
+        n_cells = self.cells([("worlds", len(common["worlds"])), ("margins", len(margin_vals)),
+                              ("separations", len(sep_vals)), ("flights", len(flight_vals))])
+        self.runs_total(n_cells * len(specs) * common["runs"],
+                        f"{n_cells} cells x {len(specs)} strategies x {common['runs']} runs")
+        strategies = []
+        for i, (name, opts) in enumerate(specs):
+            self.at = f"strategies[{i}]"
+            make_strategy(name, **opts)
+            strategies.append(StrategyConfig(name, opts))
+        self.unique([s.label for s in strategies], "strategies")
+        flights = [self.integer(f, "grid.flights", 1, MAX_FLIGHTS) for f in flight_vals]
+        self.unique(flights, "grid.flights")
         seps = []
-        for s in self.values(raw, "grid.separation"):
+        for s in sep_vals:
             parts = s.split(",") if isinstance(s, str) else s
             if not isinstance(parts, list) or len(parts) != 2:
                 raise self.fail("grid.separation", f"{s!r}: expected [H, V] in metres (or "
@@ -499,8 +572,8 @@ class _Validator:
             h, v = check_separation(*(_float(x) for x in parts))
             seps.append((h, v))
         self.unique(seps, "grid.separation")
-        margins = [self.number(m, "grid.margin_m", 0.0, unit="m")
-                   for m in self.values(grid.get("margin_m", 2.0), "grid.margin_m")]
+        margins = [self.number(m, "grid.margin_m", 0.0, MAX_MARGIN_M, unit="m")
+                   for m in margin_vals]
         self.unique(margins, "grid.margin_m")
         dem = self.mapping(d.get("demand", {}) or {}, "demand", DEMAND_KEYS)
         ports: int | str = 40
@@ -521,39 +594,46 @@ class _Validator:
         if not isinstance(pri_raw, dict) or not pri_raw:
             raise self.fail("demand.priorities", "expected a mapping PRIORITY: SHARE, e.g. "
                             "{0: 0.8, 1: 0.2}")
-        pri = []
+        if len(pri_raw) > MAX_PRIORITY + 1:
+            raise self.fail("demand.priorities", f"{len(pri_raw)} classes; at most "
+                            f"{MAX_PRIORITY + 1}")
+        pri: dict[int, float] = {}
         for k, share in pri_raw.items():
-            try:
-                kk = int(k)
-            except (TypeError, ValueError):
-                raise self.fail("demand.priorities", f"priority {k!r} is not an integer"
-                                ) from None
-            pri.append((kk, self.number(share, f"demand.priorities.{k}", 0.0)))
-        if sum(s for _, s in pri) <= 0:
+            kk = check_number(k, "priority", 0, MAX_PRIORITY, integer=True,
+                              error=lambda m: self.fail("demand.priorities", m))
+            if kk in pri:
+                raise self.fail("demand.priorities", f"priority {kk} is listed twice")
+            # shares are summed and normalised: each finite and bounded, so is their sum
+            pri[kk] = self.number(share, f"demand.priorities.{kk}", 0.0, MAX_SUMMED)
+        if sum(pri.values()) <= 0:
             raise self.fail("demand.priorities", "the shares are all zero")
         demand = DemandSpec(
             window_s=self.number(dem.get("window_s", 900.0), "demand.window_s", 0.0,
-                                 lo_open=True, unit="s"),
+                                 MAX_DURATION_S, lo_open=True, unit="s"),
             vertiports=ports,
             vertiport_spacing_m=self.number(dem.get("vertiport_spacing_m", 60.0),
-                                            "demand.vertiport_spacing_m", 0.0, unit="m"),
-            arrivals=arrivals, priorities=tuple(sorted(pri)))
+                                            "demand.vertiport_spacing_m", 0.0, MAX_SIZE_M,
+                                            unit="m"),
+            arrivals=arrivals, priorities=tuple(sorted(pri.items())))
         vehicle = self.text(d.get("vehicle", "ardrone2"), "vehicle")
         if vehicle.lower().endswith((".yaml", ".yml")):
             vehicle = self.file_name(vehicle, "vehicle")
         cruise = d.get("cruise_speed_m_s")
-        cruise_f = None if cruise is None else self.number(cruise, "cruise_speed_m_s", 0.0,
-                                                           lo_open=True, unit="m/s")
+        cruise_f = None if cruise is None else self.number(
+            cruise, "cruise_speed_m_s", MIN_CRUISE_SPEED_M_S, 100.0, unit="m/s")
         self.at = "vehicle"
         Speeds.of_vehicle(vehicle, cruise_f)
+        resolution = self.number(d.get("resolution_m", 0.0), "resolution_m", 0.0,
+                                 MAX_RESOLUTION_M, unit="m (0: automatic)")
+        if 0 < resolution < MIN_RESOLUTION_M:
+            raise self.fail("resolution_m", f"{resolution:g}: expected 0 (automatic) or a "
+                            f"number of m >= {MIN_RESOLUTION_M:g}")
         return TrafficStudy(
             **common, strategies=tuple(strategies), flights=tuple(flights),
             separations=tuple(seps), margins_m=tuple(margins), demand=demand,
             max_delay_s=self.number(d.get("max_delay_s", 600.0), "max_delay_s", 0.0,
-                                    unit="s"),
-            vehicle=vehicle, cruise_speed_m_s=cruise_f,
-            resolution_m=self.number(d.get("resolution_m", 0.0), "resolution_m", 0.0,
-                                     unit="m"))
+                                    MAX_DURATION_S, unit="s"),
+            vehicle=vehicle, cruise_speed_m_s=cruise_f, resolution_m=resolution)
 
 
 def _float(x: Any) -> float:

@@ -60,9 +60,12 @@ def schema(kind: str) -> pa.Schema:
 
 
 def part_table(plan: StudyPlan, rows: Sequence[Mapping[str, Any]]) -> pa.Table:
-    """Rows ``{"i", "row", ["line"]}`` of one task -> its Parquet part (sorted by ``i``),
-    with the cell's values filled in from the plan."""
+    """Rows ``{"i", "line"}`` (planners) or ``{"i", "row"}`` (traffic) of one task -> its
+    Parquet part (sorted by ``i``), with the cell's values filled in from the plan; a
+    planner run's row is read from its line (:meth:`RunRecord.from_line`)."""
     import pyarrow as pa
+
+    from ..compare.results import RunRecord
 
     records = []
     for out in sorted(rows, key=lambda r: int(r["i"])):
@@ -72,7 +75,7 @@ def part_table(plan: StudyPlan, rows: Sequence[Mapping[str, Any]]) -> pa.Table:
                                "margin_m": cell.margin_m}
         if plan.kind == "planners":
             rec["regulation"] = cell.regulation
-            rec.update(out["row"])
+            rec.update(RunRecord.from_line(out["line"]).__dict__)
             rec["line"] = json.dumps(out["line"], allow_nan=False)
         else:
             rec.update(separation_h_m=cell.separation[0], separation_v_m=cell.separation[1],
@@ -96,16 +99,41 @@ def _cell(v: Any, typ: Any) -> Any:
     return str(v)
 
 
-def read_parts(parts: Sequence[Path], kind: str) -> pd.DataFrame:
-    """Every part's rows, in the plan's order (by ``i``)."""
-    import pandas as pd
+def read_part(path: Path, kind: str, error: Any = None) -> pa.Table:
+    """One task's Parquet part, read back through the input layer: a regular file within
+    its size cap, a Parquet table of the kind's schema.
+
+    Raises
+    ------
+    StudyFolderError (or ``error``)
+        Naming the part and what is wrong (not a regular file, truncated, other columns).
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
+
+    from ..io.inputs import read_bytes
+    from .store import StudyFolderError
+
+    err = error or StudyFolderError
+    data = read_bytes(path, "Parquet part", error=err)
+    try:
+        table = pq.read_table(pa.BufferReader(data))
+        return table.select(list(schema(kind).names)).cast(schema(kind))
+    except (pa.ArrowException, KeyError, ValueError, TypeError, OSError) as exc:
+        first = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+        raise err(f"{path}: not a Parquet part of a {kind} study ({type(exc).__name__}: "
+                  f"{first})") from None
+
+
+def read_parts(parts: Sequence[Path], kind: str) -> pd.DataFrame:
+    """Every part's rows (:func:`read_part`), in the plan's order (by ``i``)."""
+    import pandas as pd
+    import pyarrow as pa
 
     sch = schema(kind)
     if not parts:
         return sch.empty_table().to_pandas()
-    table = pa.concat_tables([pq.read_table(p, schema=sch) for p in parts])
+    table = pa.concat_tables([read_part(p, kind) for p in parts])
     df = table.to_pandas(types_mapper={pa.int64(): pd.Int64Dtype()}.get)
     df = df.sort_values("i", kind="stable").drop_duplicates("i").reset_index(drop=True)
     for c in ("i", "cell", "run", "seed"):
@@ -128,15 +156,10 @@ def comparison(df: pd.DataFrame, configs: Sequence[Any], runs: int, seed: int,
     from ..compare.results import ComparisonResult, RunRecord
 
     rows, routes = [], []
-    for rec in df.to_dict("records"):
-        vals = {c: rec[c] for c in COLUMNS}
-        vals["expansions"] = None if _missing(vals["expansions"]) else int(vals["expansions"])
-        vals["min_clearance_m"] = (None if _missing(vals["min_clearance_m"])
-                                   else float(vals["min_clearance_m"]))
-        vals["run"], vals["seed"] = int(vals["run"]), int(vals["seed"])
-        rows.append(RunRecord(**vals))
-        if "line" in rec:
-            routes.append(json.loads(rec["line"]))
+    for text in df["line"]:
+        line = json.loads(text)
+        rows.append(RunRecord.from_line(line))
+        routes.append(line)
     names = list(dict.fromkeys(df["scenario"]))
     return ComparisonResult(rows=tuple(rows), configs=tuple(configs), scenarios=tuple(names),
                             runs=runs, seed=seed, time_limit_s=time_limit_s,

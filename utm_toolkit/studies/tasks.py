@@ -6,10 +6,12 @@ into a Dask event the study's process appends to its journal: a run is durable a
 is finished, not when its task is). The batch also returns all its rows, so a task's result
 is complete even if an event was late.
 
-A planner run is exactly one run of :func:`utm_toolkit.compare.compare`'s loop: the planner's
-``plan(problem)`` then :func:`utm_toolkit.planners.run.finish` (shortening, certification),
-one planner instance per configuration per task, the first pair planned once untimed per
-worker (compare's warm-up), a planner's exception recorded as a ``failed`` row.
+A planner run is compare's run step itself (:func:`utm_toolkit.compare.run.run_one`: the
+planner's ``plan(problem)`` then :func:`utm_toolkit.planners.run.finish`, a planner's
+exception recorded as a ``failed`` run, an interruption re-raised), one planner instance per
+configuration per task, the first pair planned once untimed per worker (compare's warm-up);
+what it sends back is the run's line, from which the row is read
+(:meth:`~utm_toolkit.compare.results.RunRecord.from_line`).
 """
 
 from __future__ import annotations
@@ -22,14 +24,11 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..compare.results import RunRecord
+from ..io.limits import MAX_REPETITIONS, MAX_SEED, MAX_SUMMED
+from ..io.schema import Int, Num, Obj, Opt, Str
 
 Emit = Callable[[dict[str, Any]], None]
 Point3 = tuple[float, float, float]
-
-#: The ``utm plan --json`` fields a run's line carries (routes.jsonl, DESIGN.md contract).
-ROUTE_FIELDS = ("planner", "status", "length_m", "time_ms", "expansions", "waypoints",
-                "margin_m", "min_clearance_m", "message")
 
 #: Scalar traffic metrics (``TrafficResult.metrics``) kept as columns of a traffic study.
 TRAFFIC_METRICS = (
@@ -40,10 +39,18 @@ TRAFFIC_METRICS = (
     "unmanaged_los_events", "intent_conflict_pairs", "planning_time_s",
     "planning_time_per_flight_ms", "total_time_s",
 )
-#: Of those, the integer counts (the others are floats, NaN when the metric is undefined).
+#: Of those, the integer counts (the others are floats, null when the metric is undefined).
 TRAFFIC_COUNTS = ("flights_requested", "flights_accepted", "flights_rejected",
                   "conflict_pairs", "los_events", "flights_with_hover",
                   "unmanaged_conflict_pairs", "unmanaged_los_events", "intent_conflict_pairs")
+#: The shape of a traffic run's row (a task's journal line holds it), checked before any
+#: field is read back.
+TRAFFIC_ROW = Obj(
+    {"strategy": Str(), "config": Str(), "options": Str(), "run": Int(0, MAX_REPETITIONS),
+     "seed": Int(0, MAX_SEED), "status": Str(("ok", "failed")), "message": Str(),
+     "metrics_json": Str(), "acceptance_rate": Opt(Num(0.0, 1.0)),
+     **{k: Opt(Int(0, 2**63 - 1)) if k in TRAFFIC_COUNTS else Opt(Num(-MAX_SUMMED, MAX_SUMMED))
+        for k in TRAFFIC_METRICS}})
 
 
 # ----------------------------------------------------------------------------- planners
@@ -74,51 +81,14 @@ class PlannerBatch:
     items: tuple[PlannerItem, ...]
 
 
-def run_planner(instance: Any, config: Any, scenario: Any, run: int, seed: int,
-                smooth: bool) -> tuple[RunRecord, dict[str, Any]]:
-    """One run: ``(row, line)``, the tidy row and the routes.jsonl object (scenario, planner,
-    config, run, seed, options, airspace and the ``utm plan --json`` fields), as
-    :func:`utm_toolkit.compare.compare` records it."""
-    from ..planners.base import FAILED, SOLVED
-    from ..planners.run import finish
-
-    problem = scenario.problem(seed)
-    air = str(problem.space)
-    opts_json = json.dumps(dict(config.options), sort_keys=True, default=str)
-    head = {"scenario": scenario.name, "planner": config.name, "config": config.label,
-            "run": run, "seed": seed, "options": json.loads(opts_json), "airspace": air}
-    t0 = time.perf_counter()
-    try:
-        res = finish(instance.plan(problem), problem, smooth)
-    except Exception as exc:  # a planner's failure is data, not a crash
-        first = str(exc).splitlines()[0] if str(exc) else ""
-        ms = (time.perf_counter() - t0) * 1e3
-        msg = f"{type(exc).__name__}: {first}"
-        row = RunRecord(scenario.name, config.name, config.label, opts_json, run, seed, FAILED,
-                        math.nan, ms, None, None, msg, air)
-        line: dict[str, Any] = dict(
-            head, planner=config.name, status=FAILED.value, length_m=None, time_ms=ms,
-            expansions=None, waypoints=[], margin_m=problem.max_margin_m,
-            min_clearance_m=None, message=msg)
-        return row, line
-    length = res.length_m if res.status == SOLVED else math.nan
-    clearance = res.min_clearance_m
-    row = RunRecord(scenario.name, config.name, config.label, opts_json, run, seed, res.status,
-                    float(length), float(res.time_ms),
-                    None if res.expansions is None else int(res.expansions),
-                    None if clearance is None or not math.isfinite(clearance)
-                    else float(clearance), res.message, air)
-    obj = res.to_json()
-    return row, dict(head, **{k: obj[k] for k in ROUTE_FIELDS})
-
-
 def run_planner_batch(batch: PlannerBatch, world: Any, grid: Any, emit: Emit,
                       skip: frozenset[int] = frozenset()) -> list[dict[str, Any]]:
-    """Run a planner task's items (those not in ``skip``); returns their rows
-    ``{"i", "row": RunRecord fields, "line": routes.jsonl object}``, each also ``emit``-ted
-    as soon as it is finished."""
+    """Run a planner task's items (those not in ``skip``) with compare's run step
+    (:func:`~utm_toolkit.compare.run.run_one`); returns ``{"i", "line": the run's
+    routes.jsonl object}`` for each, also ``emit``-ted as soon as it is finished."""
     import contextlib
 
+    from ..compare.run import run_one
     from ..compare.scenario import Scenario
     from ..geometry.derived import derived
 
@@ -147,10 +117,9 @@ def run_planner_batch(batch: PlannerBatch, world: Any, grid: Any, emit: Emit,
     for it in batch.items:
         if it.i in skip:
             continue
-        row, line = run_planner(instance, cfg, scenario(it.scenario, it.start, it.goal),
-                                it.run, it.seed, batch.smooth)
-        # plain types only: the row travels as a msgpack event
-        out = {"i": it.i, "row": dict(row.__dict__, status=str(row.status)), "line": line}
+        _, line = run_one(instance, cfg, scenario(it.scenario, it.start, it.goal), it.run,
+                          it.seed, batch.smooth)
+        out = {"i": it.i, "line": line}  # plain JSON types: it travels as a msgpack event
         emit(out)
         rows.append(out)
     return rows
@@ -227,14 +196,14 @@ def run_traffic(world: Any, b: TrafficBatch, it: TrafficItem) -> dict[str, Any]:
         first = str(exc).splitlines()[0] if str(exc) else ""
         metrics = {"total_time_s": time.perf_counter() - t0}
         row.update(status="failed", message=f"{type(exc).__name__}: {first}")
-    for k in TRAFFIC_METRICS:
+    for k in TRAFFIC_METRICS:  # null for an undefined metric: rows are finite JSON
         v = metrics.get(k)
         if k in TRAFFIC_COUNTS:
             row[k] = None if v is None else int(v)
         else:
-            row[k] = math.nan if v is None else float(v)
+            row[k] = None if v is None or not math.isfinite(v) else float(v)
     req = row["flights_requested"]
-    row["acceptance_rate"] = (row["flights_accepted"] / req) if req else math.nan
+    row["acceptance_rate"] = (row["flights_accepted"] / req) if req else None
     row["metrics_json"] = json.dumps(metrics, sort_keys=True, allow_nan=False)
     return row
 
@@ -273,20 +242,3 @@ def dask_task(fn: Callable[..., list[dict[str, Any]]], batch: Any, world: Any, g
     t0 = time.perf_counter()
     rows = fn(batch, world, grid, emit, frozenset(skip))
     return dict(who, rows=rows, elapsed_s=time.perf_counter() - t0)
-
-
-def record_from_line(line: Mapping[str, Any]) -> RunRecord:
-    """The tidy row of a finished run from its routes.jsonl line (a resumed comparison's
-    runs are read back this way)."""
-    status = str(line["status"])
-    length = line.get("length_m")
-    clearance = line.get("min_clearance_m")
-    exp = line.get("expansions")
-    return RunRecord(
-        str(line["scenario"]), str(line["planner"]), str(line["config"]),
-        json.dumps(dict(line.get("options") or {}), sort_keys=True, default=str),
-        int(line["run"]), int(line["seed"]), status,
-        float(length) if status == "solved" and length is not None else math.nan,
-        float(line["time_ms"]), None if exp is None else int(exp),
-        None if clearance is None else float(clearance), str(line.get("message", "")),
-        str(line.get("airspace", "levels")))
