@@ -164,3 +164,111 @@ def test_bad_out_is_found_before_any_planning(tmp_path: Path, capsys) -> None:  
                      "--runs", "20", "--out", str(out)]) == 2
         assert needle in capsys.readouterr().err
     assert time.monotonic() - t0 < 20  # refused, not planned (1000 runs would take minutes)
+
+
+def _snapshot(d: Path) -> dict[str, bytes | str]:
+    out: dict[str, bytes | str] = {}
+    for p in sorted(d.rglob("*")):
+        if p.is_symlink():
+            out[str(p)] = f"-> {os.readlink(p)}"
+        elif p.is_fifo():
+            out[str(p)] = "fifo"
+        elif p.is_file():
+            out[str(p)] = p.read_bytes()
+    return out
+
+
+def _interrupted(out: Path, args: list[str]) -> dict:  # type: ignore[type-arg]
+    assert main(args) == 0
+    man = _manifest(out)
+    man["complete"] = False
+    (out / MANIFEST).write_text(json.dumps(man))
+    return man
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("manifest_fifo", "comparison manifest {out}/manifest.json: is a FIFO"),
+    ("manifest_devzero", "comparison manifest {out}/manifest.json: is a character device"),
+    ("manifest_dir", "manifest.json: is a directory"),
+    ("spec_number", "manifest.json: spec: expected a mapping or null, got 7"),
+    ("spec_list", "manifest.json: spec: expected a mapping or null, got a list"),
+    ("key_missing", "manifest.json: runs_total is missing"),
+    ("deep", "manifest.json: JSON nested deeper than 64 levels"),
+    ("runs_inf", "manifest.json: runs_done: expected an integer from 0 to 1000000, got inf"),
+    ("line_run_inf", "{out}/routes.jsonl line 1: not a run of a comparison (run: expected an "
+                     "integer from 0 to 1000000, got inf)"),
+    ("line_spec_list", "{out}/routes.jsonl line 2: not a run of a comparison (the document: "
+                       "expected a mapping"),
+    ("line_time_string", "routes.jsonl line 1: not a run of a comparison (time_ms: expected a "
+                         "finite number"),
+    ("log_fifo", "--out {out}: routes.jsonl: a FIFO (named pipe) where the comparison writes "
+                 "a file"),
+    ("log_devzero", "--out {out}: routes.jsonl: a link where the comparison writes a file"),
+    ("figures_file", "figures: a file where the comparison writes a folder"),
+])
+def test_a_folder_that_does_not_validate_is_refused_and_left_unchanged(
+        tmp_path: Path, capsys, damage: str, needle: str) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "cmp"
+    args = ["compare", "--world", MAPS, "--planners", "astar3d", "--pairs", "2",
+            "--no-figures", "--no-progress", "--out", str(out)]
+    man = _interrupted(out, args)
+    m, log = out / MANIFEST, out / RUN_LOG
+    lines = log.read_text().splitlines()
+    if damage.startswith("manifest_"):
+        m.unlink()
+        {"manifest_fifo": lambda: os.mkfifo(m), "manifest_devzero":
+         lambda: m.symlink_to("/dev/zero"), "manifest_dir": m.mkdir}[damage]()
+    elif damage in ("spec_number", "spec_list", "key_missing", "runs_inf"):
+        doc = dict(man)
+        if damage == "key_missing":
+            del doc["runs_total"]
+        elif damage == "runs_inf":
+            doc["runs_done"] = float("inf")
+        else:
+            doc["spec"] = 7 if damage == "spec_number" else [1, 2]
+        m.write_text(json.dumps(doc))
+    elif damage == "deep":
+        m.write_text('{"format": "utm-compare/1", "spec": ' + "[" * 100_000 + "]" * 100_000
+                     + "}")
+    elif damage.startswith("line_"):
+        first = json.loads(lines[0])
+        if damage == "line_run_inf":
+            lines[0] = json.dumps(dict(first, run=float("inf")))
+        elif damage == "line_time_string":
+            lines[0] = json.dumps(dict(first, time_ms="fast"))
+        else:
+            lines[1] = "[1, 2]"
+        log.write_text("\n".join(lines) + "\n")
+    elif damage.startswith("log_"):
+        log.unlink()
+        os.mkfifo(log) if damage == "log_fifo" else log.symlink_to("/dev/zero")
+    else:
+        (out / "figures").write_text("x")
+    before = _snapshot(out)
+    capsys.readouterr()
+    t0 = time.monotonic()
+    assert main([*args, "--resume"]) == 2
+    assert time.monotonic() - t0 < 30  # no hang on a FIFO, no endless read of /dev/zero
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert needle.format(out=out) in err, err
+    assert _snapshot(out) == before  # nothing in it was touched
+    # --overwrite starts again, removing only the comparison's own files
+    (out / "notes.txt").write_text("mine")
+    assert main([*args[:-2], "--out", str(out), "--overwrite"]) == 2  # not ours to delete
+    os.unlink(out / "notes.txt")
+    if not (out / MANIFEST).is_dir():
+        assert main([*args, "--overwrite"]) == 0
+        assert _manifest(out)["complete"] is True
+
+
+def test_a_complete_folder_missing_runs_is_refused(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "cmp"
+    args = ["compare", "--world", MAPS, "--planners", "astar3d", "--pairs", "2",
+            "--no-figures", "--no-progress", "--out", str(out)]
+    assert main(args) == 0
+    lines = (out / RUN_LOG).read_text().splitlines()
+    (out / RUN_LOG).write_text(lines[0] + "\n")
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 2
+    assert "holds 1 runs but" in capsys.readouterr().err

@@ -215,3 +215,82 @@ def test_worker_count_is_checked() -> None:
         with pytest.raises(EngineError, match="--workers"):
             Engine(bad)  # type: ignore[arg-type]
     assert os.cpu_count()
+
+
+class _Server:
+    """A real loopback TCP server that accepts connections and then says nothing, or sends
+    ``garbage`` bytes to each (what a port used by another program might do)."""
+
+    def __init__(self, garbage: bytes | None = None) -> None:
+        import threading
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(16)
+        self.address = f"tcp://127.0.0.1:{self.sock.getsockname()[1]}"
+        self.garbage = garbage
+        self.accepted: list[socket.socket] = []
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self) -> None:
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            self.accepted.append(conn)
+            if self.garbage is not None:
+                with __import__("contextlib").suppress(OSError):
+                    conn.sendall(self.garbage)
+
+    def close(self) -> None:
+        self.sock.close()
+        for c in self.accepted:
+            c.close()
+
+
+@pytest.mark.parametrize("garbage, message", [
+    (None, "the server accepted the connection but sent no Dask handshake within 2 s"),
+    (bytes(range(256)) * 16, "the server answered, but not with a Dask handshake"),
+    ((1 << 40).to_bytes(8, "little"), "the server answered, but not with a Dask handshake "
+                                      "(a first message of 1099511627776 bytes)"),
+    ((40).to_bytes(8, "little") + b"\x00" * 40, "the server answered, but not with a Dask "
+                                                "handshake"),
+    (b"\x01\x00", "the server accepted the connection but sent no Dask handshake"),  # cut
+])
+def test_a_server_that_is_not_a_scheduler_fails_within_the_timeout(
+        tmp_path: Path, garbage: bytes | None, message: str) -> None:
+    srv = _Server(garbage)
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(EngineError) as ei:
+            Engine(scheduler=srv.address, connect_timeout_s=2.0).start()
+        assert time.monotonic() - t0 < 4.0
+        assert str(ei.value).startswith(f"--scheduler {srv.address}: {message}"), ei.value
+        assert "\n" not in str(ei.value)
+        # and through the command: one line, exit 2, no traceback, nothing left behind
+        r = utm("compare", "--world", "city:7:300", "--planners", "astar3d", "--pairs", "1",
+                "--out", str(tmp_path / "o"), "--scheduler", srv.address,
+                "--connect-timeout", "2", "--no-progress", timeout=60)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert r.stderr.startswith(f"utm compare: error: --scheduler {srv.address}: {message}")
+        assert not (tmp_path / "o").exists()
+    finally:
+        srv.close()
+
+
+def test_the_engine_path_validates_as_compare_does(city) -> None:
+    """The one validation: no engine is started for a comparison compare() refuses."""
+    from utm_toolkit.errors import InputError
+
+    scs = scenarios(city, 1)
+    for kw, needle in (({"seed": -1}, "seed -1 must be an integer from 0"),
+                       ({"runs": 0}, "runs 0 must be an integer from 1"),
+                       ({"runs": 2_000_000}, "runs 2000000 must be an integer from 1 to "
+                                             "1000000"),
+                       ({"seed": 2**32 - 1, "runs": 2}, "seed 4294967295 must be an integer "
+                                                        "from 0 to 4294967294")):
+        for fn in (compare, run_comparison_on_engine):
+            with pytest.raises(InputError, match=needle):
+                fn(scs, ["astar3d"], **kw)

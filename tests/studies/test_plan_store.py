@@ -219,3 +219,93 @@ def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path: Path) -> None:
         tmp.write_text("half")
         raise OSError(28, "disk full")
     assert target.read_text() == "old" and os.listdir(tmp_path) == ["t.csv"]
+
+
+def _snapshot(d: Path) -> dict[str, object]:
+    return {str(p): (p.read_bytes() if p.is_file() and not p.is_symlink() else p.lstat().st_mode)
+            for p in sorted(d.rglob("*"))}
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("plan_string", "study.json: plan: expected a mapping with digest"),
+    ("spec_list", "study.json: spec: expected a mapping, got a list"),
+    ("manifest_fifo", "study.json: is a FIFO"),
+    ("manifest_devzero", "study.json: is a character device"),
+    ("manifest_deep", "JSON nested deeper than 64 levels"),
+    ("part_truncated", "runs/task=000000/part-0.parquet: not a Parquet part of a planners "
+                       "study (ArrowInvalid"),
+    ("part_other_columns", "part-0.parquet: not a Parquet part of a planners study"),
+    ("part_fifo", "runs/task=000000/part-0.parquet: a FIFO (named pipe) in a study's folder"),
+    ("journal_fifo", "runs/task=000001/_journal.jsonl: a FIFO (named pipe) in a study's folder"),
+    ("journal_inf", "_journal.jsonl line 1: not a run of a planners study (i: expected an "
+                    "integer from 0 to 1000000, got inf)"),
+    ("stray_dir", "runs/other: not a task's folder of a study"),
+    ("log_fifo", "logs/engine.log: a FIFO (named pipe) in a study's folder"),
+    ("failures_bad", "failures.jsonl line 1: not a failure record of a study (task is missing"),
+    ("runs_file", "runs: a file where the study writes a folder"),
+])
+def test_a_study_folder_that_does_not_validate_is_refused_unchanged(
+        tmp_path: Path, damage: str, needle: str) -> None:
+    import pyarrow.parquet as pq
+
+    from utm_toolkit.studies.tables import schema
+
+    a = FakeStudy("a", 2)
+    store = started(tmp_path, a)
+    store.finish_task(0, schema("planners").empty_table())
+    store.append(1, {"i": 1, "line": line(0, 1.0)})
+    store.record_failure({"kind": "lost_attempt", "task": 1})
+    store.close()
+    (tmp_path / "logs").mkdir()
+    ResultStore.open(tmp_path, a, resume=True)  # the undamaged folder resumes
+    m, part = tmp_path / MANIFEST, store.task_dir(0) / "part-0.parquet"
+    journal = store.task_dir(1) / JOURNAL
+    doc = json.loads(m.read_text())
+    if damage in ("plan_string", "spec_list"):
+        doc["plan" if damage == "plan_string" else "spec"] = "x" if damage == "plan_string" \
+            else [1]
+        m.write_text(json.dumps(doc))
+    elif damage == "manifest_fifo":
+        m.unlink()
+        os.mkfifo(m)
+    elif damage == "manifest_devzero":
+        m.unlink()
+        m.symlink_to("/dev/zero")
+    elif damage == "manifest_deep":
+        m.write_text('{"format": "utm-study/1", "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    elif damage == "part_truncated":
+        part.write_bytes(part.read_bytes()[:-40])
+    elif damage == "part_other_columns":
+        pq.write_table(pa.table({"i": [0], "x": ["y"]}), part)
+    elif damage == "part_fifo":
+        part.unlink()
+        os.mkfifo(part)
+    elif damage == "journal_fifo":
+        journal.unlink()
+        os.mkfifo(journal)
+    elif damage == "journal_inf":
+        journal.write_text('{"i": Infinity, "line": {}}\n')
+    elif damage == "stray_dir":
+        (tmp_path / "runs" / "other").mkdir()
+    elif damage == "log_fifo":
+        os.mkfifo(tmp_path / "logs" / "engine.log")
+    elif damage == "failures_bad":
+        (tmp_path / "failures.jsonl").write_text('{"kind": "lost_attempt"}\n')
+    else:
+        import shutil
+
+        shutil.rmtree(tmp_path / "runs")
+        (tmp_path / "runs").write_text("x")
+    before = _snapshot(tmp_path)
+    with pytest.raises(StudyFolderError) as ei:
+        ResultStore.open(tmp_path, a, resume=True)
+    assert needle in str(ei.value) and "\n" not in str(ei.value), str(ei.value)
+    assert _snapshot(tmp_path) == before
+    # --overwrite removes the study's own files (and nothing else) and starts again
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(StudyFolderError, match=r"holds files that are not a study's "
+                                               r"\(notes.txt\)"):
+        ResultStore.open(tmp_path, a, resume=False, overwrite=True)
+    os.unlink(tmp_path / "notes.txt")
+    fresh = ResultStore.open(tmp_path, a, resume=False, overwrite=True)
+    assert not fresh.resuming and os.listdir(tmp_path) == []

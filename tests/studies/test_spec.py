@@ -206,3 +206,65 @@ def test_a_fifo_or_device_is_not_read(tmp_path: Path) -> None:
         load_study(fifo)
     with pytest.raises(StudyFileError, match="expected a regular file|not a regular file"):
         load_study("/dev/zero")
+
+
+FLIGHTS_1000 = "[" + ", ".join(str(i) for i in range(1, 1001)) + "]"
+
+
+@pytest.mark.parametrize("change, message", [
+    # a 1e6-cell grid is refused from the axes' lengths, before any cell or value is made
+    (("grid: {flights: [10, 20], separation: [[30, 10], \"50,15\"], margin_m: 2}",
+      f"grid: {{flights: {FLIGHTS_1000}, margin_m: {FLIGHTS_1000}}}"),
+     "grid: 1 worlds x 1000 margins x 1 separations x 1000 flights = 1000000 cells; a study "
+     "may have at most 10000"),
+    ((("flights: [10, 20]", f"flights: {FLIGHTS_1000}"), ("runs: 3", "runs: 300")),
+     "top level: 2000 cells x 2 strategies x 300 runs = 1200000 runs; a study may have at "
+     "most 1000000"),
+    (("vertiports: 8", "vertiports: 8, priorities: {.inf: 0.5}"),
+     "demand.priorities: priority inf: expected an integer >= 0 and <= 1000"),
+    (("vertiports: 8", "vertiports: 8, priorities: {0: 1.0e+308, 1: 1.0e+308}"),
+     "demand.priorities.0: 1e+308: expected a finite number >= 0 and <= 1e+12"),
+    (("vertiports: 8", "vertiports: 8, priorities: {1: 0.5, '1': 0.5}"),
+     "priority 1 is listed twice"),
+    (("window_s: 300", "window_s: 1.0e+300"), "demand.window_s: 1e+300: expected a finite "
+                                              "number > 0 and <= 1e+07 s"),
+    (("runs: 3", "runs: 3\nmax_delay_s: 1.0e+300"), "max_delay_s: 1e+300"),
+    (("runs: 3", "runs: 3\ncruise_speed_m_s: 1.0e-300"), "cruise_speed_m_s: 1e-300"),
+    (("runs: 3", "runs: 3\nresolution_m: 1.0e-6"), "resolution_m: 1e-06: expected 0 "
+                                                   "(automatic)"),
+    (("margin_m: 2", "margin_m: 1.0e+300"), "grid.margin_m: 1e+300: expected a finite number"),
+    (("strategies: [none, ", "strategies: [" + "none, " * 1001), "strategies: 1002 traffic "
+                                                                 "strategies; at most 1000"),
+])
+def test_caps_before_work_on_traffic_studies(tmp_path: Path, change: tuple, message: str
+                                             ) -> None:
+    text = TRAFFIC
+    for a, b in (change if isinstance(change[0], tuple) else (change,)):
+        text = text.replace(a, b)
+    p = write(tmp_path, text)
+    with pytest.raises(InputError) as ei:
+        load_study(p)
+    assert "\n" not in str(ei.value) and message in str(ei.value), str(ei.value)
+    assert len(str(ei.value)) < 500
+
+
+@pytest.mark.parametrize("change, message", [
+    # the worker's bound (86 400 s), checked by the study file now, not by a worker later
+    (("seed: 5", "seed: 5\ntime_budget_s: 86401"), "time_budget_s: 86401: expected a finite "
+                                                   "number > 0 and <= 86400 s"),
+    (("pairs: 3", "pairs: 100000"), "top level: 4 cells x 100000 pairs x 2 planners x 2 "
+                                    "runs = 1600000 runs; a study may have at most 1000000"),
+    (("margin_m: [0, 2]", "margin_m: [0, 1.0e+300]"), "grid.margin_m: 1e+300"),
+    (("worlds: [city:7:300]", "worlds: [{source: city:7:300, resolution_m: 1.0e+300}]"),
+     "worlds[0].resolution_m: 1e+300"),
+    (("worlds: [city:7:300]", "worlds: [{source: city:7:300, origin: [1.0e+300, 0]}]"),
+     "worlds[0].origin: 1e+300"),
+    (("worlds: [city:7:300]", "worlds: [{source: city:7:300, levels: [55, 1.0e+300]}]"),
+     "worlds[0].levels: 1e+300"),
+])
+def test_caps_before_work_on_planner_studies(tmp_path: Path, change: tuple[str, str],
+                                             message: str) -> None:
+    p = write(tmp_path, PLANNERS.replace(*change))
+    with pytest.raises(InputError) as ei:
+        load_study(p)
+    assert "\n" not in str(ei.value) and message in str(ei.value), str(ei.value)
