@@ -10,11 +10,15 @@ Groups (``case["group"]``): ``map_yaml``, ``map_file``, ``levels``, ``study``, `
 ``npy_sidecar``, ``npy_options``, ``sdf``, ``city``, ``cli_plan``, ``cli_simulate``,
 ``cli_compare``, ``cli_raster``, ``cli_view``, ``cli_paper``, ``routes``, ``flight``,
 ``pairs``, ``vehicle``, ``regulation``, ``output``, ``signal``, ``geodata`` (OpenStreetMap,
-GeoJSON, GeoParquet), ``export`` (world export, plan --geojson), ``traffic``.
+GeoJSON, GeoParquet), ``export`` (world export, plan --geojson), ``traffic``; and
+``study_caps`` (study files past a cap), ``compare_folder`` and ``study_folder`` (folders
+read back on ``--resume``/``--out``, damaged by class) and ``engine`` (loopback servers that
+are not Dask schedulers).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import random
@@ -1032,11 +1036,425 @@ def _study_cases(b: _Builder) -> None:
         b.add("study", [*base, "--out", f"engine-{i}", *extra], expect=(2,), timeout_s=60.0)
 
 
+# ----------------------------------------------------------------------------- folders, studies, engine
+#: A study that the study check accepts; its variants below each break one cap.
+_TRAFFIC_STUDY = """\
+study: corpus-traffic
+kind: traffic
+worlds: [city:1:200]
+strategies: [none]
+grid: {flights: [4], margin_m: [2]}
+demand: {window_s: 300, vertiports: 4}
+"""
+_DEAD = ["--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1"]
+
+
+def _numbers_1(n: int) -> str:
+    return "[" + ", ".join(str(i) for i in range(1, n + 1)) + "]"
+
+
+def _study_caps_cases(b: _Builder) -> None:
+    """Study files that break a cap by class: grids of too many cells (any pair of axes),
+    studies of too many runs, priority keys and shares that are not finite integers and
+    bounded numbers, budgets and durations past the documented limits, world options out
+    of range, too many configurations. Every one is refused by the study check (exit 2)
+    before any world loads, whatever the engine."""
+    variants: dict[str, tuple[str, str, str]] = {}  # name -> (base, old, new)
+    big = _numbers_1(1000)
+    for axes in (("margin_m", "airspace"), ("margin_m", "regulation"),
+                 ("airspace", "regulation")):
+        vals = {"margin_m": big, "airspace": "[levels" + ", levels" * 999 + "]",
+                "regulation": "[" + ", ".join(["null"] * 1000) + "]"}
+        grid = "{" + ", ".join(f"{a}: {vals[a]}" for a in axes) + "}"
+        variants[f"cells_{'_'.join(axes)}"] = (_STUDY, "grid: {margin_m: [2]}", f"grid: {grid}")
+    variants["cells_traffic_flights_margins"] = (
+        _TRAFFIC_STUDY, "grid: {flights: [4], margin_m: [2]}",
+        f"grid: {{flights: {big}, margin_m: {big}}}")
+    variants["cells_traffic_separations"] = (
+        _TRAFFIC_STUDY, "grid: {flights: [4], margin_m: [2]}",
+        "grid: {flights: " + big + ", separation: [" + ", ".join(
+            f"[{30 + i}, 10]" for i in range(1000)) + "]}")
+    variants["cells_worlds"] = (_STUDY, "worlds: [city:1:200]", "worlds: [" + ", ".join(
+        f"{{source: city:1:200, name: w{i}}}" for i in range(200)) + "]\ngrid: {margin_m: "
+        + _numbers_1(100) + "}")
+    for name, (old, new) in {"runs_pairs": ("pairs: 2", "pairs: 100000\nruns: 20"),
+                             "runs_reps": ("seed: 0", "seed: 0\nruns: 10000\n"
+                                           "grid: {margin_m: " + _numbers_1(200) + "}"),
+                             }.items():
+        variants[name] = (_STUDY.replace("grid: {margin_m: [2]}\n", "") if name == "runs_reps"
+                          else _STUDY, old, new)
+    variants["runs_traffic"] = (_TRAFFIC_STUDY, "grid: {flights: [4], margin_m: [2]}",
+                                f"grid: {{flights: {big}}}\nruns: 1001")
+    for i, key in enumerate([".inf", "-.inf", ".nan", "-1", "1001", "1.5", "abc", "1e300",
+                             "99999999999999999999999", "'1' ", "null", "true"]):
+        variants[f"priority_key_{i}"] = (_TRAFFIC_STUDY, "vertiports: 4",
+                                         f"vertiports: 4, priorities: {{{key}: 0.5}}")
+    for i, share in enumerate([".inf", ".nan", "-1", "1.0e+308", "1.0e+13", "abc", "[1]",
+                               "0"]):
+        variants[f"priority_share_{i}"] = (_TRAFFIC_STUDY, "vertiports: 4",
+                                           f"vertiports: 4, priorities: {{0: {share}, 1: "
+                                           f"{share}}}")
+    for i, v in enumerate(["86400.5", "1.0e+300", ".inf", "0", "-1", ".nan", "1" * 400]):
+        variants[f"time_budget_{i}"] = (_STUDY, "seed: 0", f"seed: 0\ntime_budget_s: {v}")
+    for key, vals in {"window_s": ["1.0e+300", ".inf", "10000001", "0"],
+                      "vertiport_spacing_m": ["1.0e+300", "-1"]}.items():
+        for i, v in enumerate(vals):
+            variants[f"{key}_{i}"] = (_TRAFFIC_STUDY, "vertiports: 4",
+                                      f"vertiports: 4, {key}: {v}")
+    for key, vals in {"max_delay_s": ["1.0e+300", ".inf", "-1"],
+                      "cruise_speed_m_s": ["1.0e-300", "1.0e+300", "0"],
+                      "resolution_m": ["1.0e-6", "1.0e+300", "-1"]}.items():
+        for i, v in enumerate(vals):
+            variants[f"{key}_{i}"] = (_TRAFFIC_STUDY, "strategies: [none]",
+                                      f"strategies: [none]\n{key}: {v}")
+    for i, (k, v) in enumerate([("resolution_m", "1.0e+300"), ("origin", "[1.0e+300, 0]"),
+                                ("levels", "[55, 1.0e+300]"), ("levels", _numbers_1(1001)),
+                                ("level_height_m", ".inf"), ("default_height_m", "1.0e+300")]):
+        variants[f"world_{k}_{i}"] = (_STUDY, "worlds: [city:1:200]",
+                                      f"worlds: [{{source: city:1:200, {k}: {v}}}]")
+    variants["many_planners"] = (_STUDY, "planners: [astar3d]", "planners: ["
+                                 + ", ".join(f"{{name: astar3d, options: {{weight: {1 + i}}}}}"
+                                             for i in range(1001)) + "]")
+    variants["many_strategies"] = (_TRAFFIC_STUDY, "strategies: [none]",
+                                   "strategies: [" + "none, " * 1000 + "none]")
+    variants["margin_huge"] = (_STUDY, "grid: {margin_m: [2]}", "grid: {margin_m: [1.0e+300]}")
+    for name, (base, old, new) in variants.items():
+        assert old in base, name
+        p = b.put(f"study_caps/{name}.yaml", base.replace(old, new))
+        b.add("study_caps", ["sweep", str(p), "--out", f"sweep-{name}", *_DEAD], expect=(2,),
+              timeout_s=60.0)
+
+
+def _json_damage(good: dict[str, Any], deep_key: str) -> dict[str, str | bytes]:
+    """Ways a JSON document of ours can be wrong, by class."""
+    text = json.dumps(good)
+    return {
+        "empty": "", "garbage": bytes(range(256)) * 4, "utf16": text.encode("utf-16"),
+        "latin1": text[:-1].encode() + b', "x": "\xe9"}', "nul": text + "\x00",
+        "list": "[1, 2]", "number": "7", "null": "null", "string": '"abc"',
+        "deep": "[" * 100_000 + "]" * 100_000,
+        "deep_field": json.dumps({**good, deep_key: None}).replace(
+            "null", "[" * 100_000 + "]" * 100_000),
+        "digits": text[:-1] + ', "x": ' + "1" * 5000 + "}",
+        "nan": json.dumps({**good, deep_key: float("nan")}),
+        "truncated": text[: len(text) // 2],
+    }
+
+
+def _folder_specials(d: Path, name: str) -> dict[str, Callable[[], Any]]:
+    """The entry ``name`` of folder ``d`` replaced by a special file, by class."""
+    p = d / name
+
+    def replace(make: Callable[[], Any]) -> Callable[[], Any]:
+        def go() -> Any:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            elif p.exists() or p.is_symlink():
+                p.unlink()
+            return make()
+        return go
+
+    return {"fifo": replace(lambda: os.mkfifo(p)),
+            "devzero": replace(lambda: p.symlink_to("/dev/zero")),
+            "dir": replace(lambda: p.mkdir()),
+            "loop": replace(lambda: p.symlink_to(p)),
+            "huge": replace(lambda: _sparse_at(p, 3 << 30))}
+
+
+def _sparse_at(p: Path, size: int) -> None:
+    with open(p, "wb") as fh:
+        fh.write(b'{"format": ')
+        fh.truncate(size)
+
+
+def _made_folder(b: _Builder, kind: str, argv: list[str]) -> Path:
+    """A real folder of ``kind`` made once in this process: ``utm compare`` run with
+    ``argv``, or the study file ``argv[1]`` run task by task without a cluster (what the
+    engine's workers would run)."""
+    import io
+
+    from utm_toolkit.cli import main
+
+    d = b.files / f"made_{kind}"
+    if (d / ("manifest.json" if kind == "compare" else "study.json")).exists():
+        return d
+    if kind == "compare":
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            status = main([*argv, "--out", str(d)])
+        assert status == 0, "could not make the corpus's comparison folder"
+        return d
+    from utm_toolkit.studies import run as study_run
+    from utm_toolkit.studies.plan import plan_planner_study, planner_cells
+    from utm_toolkit.studies.spec import load_study
+    from utm_toolkit.studies.store import ResultStore
+    from utm_toolkit.studies.tables import part_table
+    from utm_toolkit.studies.tasks import run_planner_batch
+
+    study = load_study(argv[1])
+    store = ResultStore.open(d, study, resume=False)
+    sources = [w.load() for w in study.worlds]
+    plan = plan_planner_study(study, planner_cells(study, sources), 1)  # type: ignore[arg-type]
+    store.start(study, plan, {"workers": 0})
+    for t in plan.tasks:
+        batch = study_run._planner_batch(study, plan, t)  # type: ignore[arg-type]
+        rows = run_planner_batch(batch, sources[t.world].world, sources[t.world].grid,
+                                 lambda _out: None)
+        store.finish_task(t.id, part_table(plan, rows))
+    store.close()
+    store.mark_complete(study_run._write_final(store, study, plan, False)[3])
+    return d
+
+
+def _copy(src: Path, dst: Path, complete: bool | None = None) -> Path:
+    if dst.exists():
+        shutil.rmtree(dst)
+    shutil.copytree(src, dst, symlinks=True)
+    m = dst / ("manifest.json" if (dst / "manifest.json").exists() else "study.json")
+    if complete is not None:
+        doc = json.loads(m.read_text())
+        doc["complete"] = complete
+        m.write_text(json.dumps(doc))
+    return dst
+
+
+def _line_damage(line: dict[str, Any]) -> dict[str, Any]:
+    """One run's line made wrong, by class (each a dict or a raw line)."""
+    out: dict[str, Any] = {}
+    for k in ("scenario", "config", "run", "seed", "status", "time_ms", "waypoints",
+              "options"):
+        out[f"missing_{k}"] = {kk: v for kk, v in line.items() if kk != k}
+    for k, vals in {"run": [float("inf"), -1, "0", 1.5, 10**30, True, None],
+                    "seed": [-1, 2**40, "x"], "status": ["great", 1, None],
+                    "time_ms": [float("nan"), 1e400, -1.0, "fast", 1e300],
+                    "length_m": [float("inf"), -5.0, "long"],
+                    "waypoints": ["abc", [[1, 2]], [[1e300, 0, 0]], [[[1, 2, 3]]],
+                                  [["a", "b", "c"]]],
+                    "options": [[1, 2], "x", 7], "scenario": [7, None, ["a"]],
+                    "expansions": [-1, 1.5, "many"], "min_clearance_m": ["x", [1]]}.items():
+        for i, v in enumerate(vals):
+            out[f"{k}_{i}"] = dict(line, **{k: v})
+    out["deep"] = "[" * 100_000 + "]" * 100_000
+    out["not_json"] = '{"scenario": broken}'
+    out["list"] = "[1, 2, 3]"
+    out["huge_line"] = json.dumps(dict(line, message="m" * (70 << 20)))
+    return out
+
+
+def _compare_folder_cases(b: _Builder) -> None:
+    """`utm compare --resume/--out/--overwrite` on comparison folders damaged by class: the
+    manifest (special files, JSON of the wrong kind or shape), the run log (special files,
+    lines of the wrong shape in the middle), the folder's own entries of the wrong kind."""
+    argv = ["compare", "--world", str(b.maps_ok), "--planners", "astar3d", "--pairs", "2",
+            "--runs", "2", "--no-figures", "--no-progress"]
+    made = _made_folder(b, "compare", argv)
+    manifest = json.loads((made / "manifest.json").read_text())
+    lines = (made / "routes.jsonl").read_text().splitlines()
+    root = b.files / "compare_folder"
+    root.mkdir(exist_ok=True)
+    n = 0
+
+    def case(name: str, damage: Callable[[Path], Any], resume: bool = True,
+             expect: tuple[int, ...] = (2,), overwrite: bool = False) -> None:
+        nonlocal n
+        n += 1
+        d = _copy(made, root / f"{n:03d}_{name}", complete=False if resume else None)
+        damage(d)
+        extra = ["--resume"] if resume else ["--overwrite"] if overwrite else []
+        b.add("compare_folder", [*argv, "--out", str(d), *extra], expect=expect,
+              timeout_s=60.0, post="no_tmp")
+
+    def write(rel: str, content: str | bytes) -> Callable[[Path], Any]:
+        return lambda d: (d / rel).write_bytes(content if isinstance(content, bytes)
+                                               else content.encode())
+
+    for name, content in _json_damage(manifest, "spec").items():
+        case(f"manifest_{name}", write("manifest.json", content))
+    for key, vals in {"spec": [7, [1, 2], "x"], "complete": ["no", 1, None],
+                      "runs_done": [float("inf"), -1, "3", 1e400],
+                      "runs_total": [None, 10**30], "format": ["utm-compare/2", 1],
+                      "created": [5]}.items():
+        for i, v in enumerate(vals):
+            case(f"manifest_{key}_{i}", write("manifest.json", json.dumps(dict(manifest,
+                                                                                 **{key: v}))))
+    for key in ("runs_done", "runs_total", "complete", "created", "format"):
+        case(f"manifest_no_{key}", write("manifest.json", json.dumps(
+            {k: v for k, v in manifest.items() if k != key})))
+    for rel in ("manifest.json", "routes.jsonl"):
+        for kind, _ in _folder_specials(made, rel).items():
+            case(f"{rel}_{kind}", lambda d, rel=rel, kind=kind: _folder_specials(d, rel)[kind]())
+    for name, bad in _line_damage(json.loads(lines[0])).items():
+        text = bad if isinstance(bad, str) else json.dumps(bad)
+        case(f"line_{name}", write("routes.jsonl", "\n".join([lines[0], text, *lines[1:]])
+                                   + "\n"))
+    case("line_cut_last", write("routes.jsonl", "\n".join(lines) + "\n" + lines[0][:20]),
+         expect=(0,))
+    case("complete_new", lambda d: None, resume=False, expect=(2,))
+    case("complete_resume", lambda d: _copy(made, d), expect=(0,))
+    case("complete_missing_runs", lambda d: (_copy(made, d), write("routes.jsonl",
+                                             lines[0] + "\n")(d)))
+    for rel in ("figures", "ompl", "results.csv"):
+        for kind in ("fifo", "devzero", "loop"):
+            case(f"{rel}_{kind}", lambda d, rel=rel, kind=kind: _folder_specials(d, rel)[kind]())
+    case("stray_file", write("notes.txt", "mine"), resume=False, overwrite=True)
+    for kind in ("fifo", "dir", "devzero"):
+        case(f"overwrite_{kind}", lambda d, kind=kind: _folder_specials(
+            d, "routes.jsonl")[kind](), resume=False, overwrite=True, expect=(0, 2))
+
+
+def _study_folder_cases(b: _Builder) -> None:
+    """`utm sweep --resume/--out` on study folders damaged by class: the manifest, the
+    journals and Parquet parts of the tasks, failures.jsonl, stray or special entries."""
+    study = b.put("study_folder/study.yaml", _STUDY + "batch: 1\nruns: 2\n")
+    argv = ["sweep", str(study), "--workers", "1", "--no-figures", "--no-progress"]
+    made = _made_folder(b, "study", argv)
+    manifest = json.loads((made / "study.json").read_text())
+    root = b.files / "study_folder"
+    parts = sorted((made / "runs").glob("task=*"))
+    n = 0
+
+    def case(name: str, damage: Callable[[Path], Any], expect: tuple[int, ...] = (2,),
+             extra: tuple[str, ...] = ("--resume",)) -> None:
+        nonlocal n
+        n += 1
+        d = _copy(made, root / f"{n:03d}_{name}", complete=False)
+        damage(d)
+        b.add("study_folder", [*argv[:2], "--out", str(d), *_DEAD, "--no-progress",
+                               *extra], expect=expect, timeout_s=60.0, post="no_tmp")
+
+    def write(rel: str, content: str | bytes) -> Callable[[Path], Any]:
+        return lambda d: (d / rel).write_bytes(content if isinstance(content, bytes)
+                                               else content.encode())
+
+    for name, content in _json_damage(manifest, "plan").items():
+        case(f"manifest_{name}", write("study.json", content))
+    for key, vals in {"spec": [7, [1]], "plan": ["x", [1], {"digest": 1}],
+                      "fingerprint": [1, None], "kind": ["other", 3],
+                      "complete": ["yes"], "tasks_done": [float("inf"), -1]}.items():
+        for i, v in enumerate(vals):
+            case(f"manifest_{key}_{i}", write("study.json", json.dumps(dict(manifest,
+                                                                              **{key: v}))))
+    for key in ("plan", "spec", "kind", "fingerprint", "created"):
+        case(f"manifest_no_{key}", write("study.json", json.dumps(
+            {k: v for k, v in manifest.items() if k != key})))
+    part = f"runs/{parts[0].name}/part-0.parquet"
+    data = (made / part).read_bytes()
+    for name, content in {"truncated": data[:-30], "head": data[:100], "empty": b"",
+                          "garbage": bytes(range(256)) * 8, "other_parquet": b"",
+                          }.items():
+        if name == "other_parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            def other(d: Path) -> None:
+                pq.write_table(pa.table({"i": [0], "x": ["y"]}), d / part)
+            case("part_other_parquet", other)
+            continue
+        case(f"part_{name}", write(part, content))
+    for kind in ("fifo", "devzero", "dir", "loop", "huge"):
+        case(f"part_{kind}", lambda d, kind=kind: _folder_specials(d / part.rsplit("/", 1)[0],
+                                                                   "part-0.parquet")[kind]())
+    journal = f"runs/{parts[1].name}/_journal.jsonl"
+
+    def to_journal(d: Path, text: str) -> None:
+        (d / journal.rsplit("/", 1)[0] / "part-0.parquet").unlink()
+        (d / journal).write_text(text)
+
+    good_line = json.dumps({"i": 1, "line": json.loads(
+        (made / "routes.jsonl").read_text().splitlines()[1])})
+    for name, bad in _line_damage(json.loads(good_line)["line"]).items():
+        if name == "huge_line":
+            continue
+        text = bad if isinstance(bad, str) else json.dumps({"i": 1, "line": bad})
+        case(f"journal_{name}", lambda d, text=text: to_journal(d, text + "\n" + good_line
+                                                                + "\n"))
+    for i, v in enumerate([float("inf"), -1, "1", 10**7]):
+        case(f"journal_i_{i}", lambda d, v=v: to_journal(d, json.dumps(
+            {"i": v, "line": json.loads(good_line)["line"]}) + "\n"))
+    for kind in ("fifo", "devzero", "dir"):
+        case(f"journal_{kind}", lambda d, kind=kind: (to_journal(d, ""), _folder_specials(
+            d / journal.rsplit("/", 1)[0], "_journal.jsonl")[kind]()))
+    case("failures_bad", write("failures.jsonl", '{"kind": "lost_attempt"}\n{}\n'))
+    case("failures_fifo", lambda d: _folder_specials(d, "failures.jsonl")["fifo"]())
+    case("stray_task_dir", lambda d: (d / "runs" / "other").mkdir())
+    case("stray_in_task", write(f"runs/{parts[0].name}/notes.txt", "x"))
+    case("task_beyond_plan", lambda d: shutil.copytree(parts[0], d / "runs" / "task=099999"))
+    case("logs_fifo", lambda d: ((d / "logs").mkdir(exist_ok=True),
+                                 os.mkfifo(d / "logs" / "engine.log")))
+    case("runs_file", lambda d: _folder_specials(d, "runs")["fifo"]())
+    case("not_resume", lambda d: None, extra=())
+    case("overwrite_damaged", write("study.json", "[" * 100_000), extra=("--overwrite",))
+
+
+#: Loopback servers that are not Dask schedulers, by what they send when a client connects.
+def _garbage_servers() -> dict[str, str]:
+    import socket
+    import struct
+    import threading
+
+    from distributed.protocol.core import dumps
+    from distributed.protocol.utils import pack_frames
+
+    frames = pack_frames(dumps({"op": "hello"}))
+    behaviours: dict[str, Callable[[socket.socket], None]] = {
+        "silent": lambda c: None,
+        "close": lambda c: c.close(),
+        "garbage": lambda c: c.sendall(bytes(random.Random(1).randrange(256)
+                                             for _ in range(4096))),
+        "huge_frame": lambda c: c.sendall(struct.pack("Q", 1 << 62)),
+        "big_frame": lambda c: c.sendall(struct.pack("Q", 5 << 30) + b"x" * 100),
+        "cut_header": lambda c: c.sendall(b"\x05\x00\x00"),
+        "bad_frames": lambda c: c.sendall(struct.pack("Q", 16) + b"\xff" * 16),
+        "not_handshake": lambda c: c.sendall(struct.pack("Q", len(frames)) + frames),
+        "http": lambda c: (c.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n"), c.close()),
+    }
+    out = {}
+    for name, act in behaviours.items():
+        srv = socket.socket()
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(64)
+        held: list[socket.socket] = []
+
+        def serve(srv: socket.socket = srv, act: Callable[[socket.socket], None] = act,
+                  held: list[socket.socket] = held) -> None:
+            while True:
+                try:
+                    conn, _ = srv.accept()
+                except OSError:
+                    return
+                held.append(conn)  # kept open: "accepts and sends nothing" stays so
+                with contextlib.suppress(OSError):
+                    act(conn)
+
+        threading.Thread(target=serve, daemon=True, name=f"corpus-{name}").start()
+        _SERVERS.append(srv)
+        out[name] = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+    return out
+
+
+_SERVERS: list[Any] = []  # the servers live as long as the process that built the corpus
+
+
+def _engine_cases(b: _Builder) -> None:
+    """`utm sweep` and `utm compare` pointed at loopback servers that accept and send
+    nothing, close, or send garbage: one line, exit 2, within --connect-timeout."""
+    study = b.put("engine/study.yaml", _STUDY)
+    for name, addr in _garbage_servers().items():
+        for t in ("1", "2.5"):
+            b.add("engine", ["sweep", str(study), "--out", f"sweep-{name}", "--scheduler", addr,
+                             "--connect-timeout", t, "--no-progress"], expect=(2,),
+                  timeout_s=30.0, post="no_tmp")
+            b.add("engine", ["compare", "--world", str(b.maps_ok), "--planners", "astar3d",
+                             "--pairs", "1", "--out", f"cmp-{name}", "--scheduler", addr,
+                             "--connect-timeout", t, "--no-progress", "--no-figures"],
+                  expect=(2,), timeout_s=30.0, post="no_tmp")
+
+
 GROUPS: tuple[Callable[[_Builder], None], ...] = (
     _map_yaml_cases, _map_file_cases, _levels_cases, _pgm_cases, _npy_cases, _sdf_cases,
     _city_cases, _cli_cases, _routes_cases, _flight_cases, _pairs_cases, _vehicle_cases,
     _regulation_cases, _output_cases, _signal_cases, _geodata_cases, _export_cases,
-    _traffic_cases, _study_cases,
+    _traffic_cases, _study_cases, _study_caps_cases, _compare_folder_cases,
+    _study_folder_cases, _engine_cases,
 )
 
 

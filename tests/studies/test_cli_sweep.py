@@ -95,12 +95,15 @@ def test_a_study_with_ompl_prints_its_tables_and_no_engine_noise(tmp_path: Path)
     assert len(list((out / "logs").glob("worker-*.log"))) == 1
     df = pd.read_parquet(out / "results.parquet")
     assert len(df) == 2 and set(df["config"]) == {"astar3d", "rrtconnect"}
-    # --resume on a finished study rewrites its tables and runs nothing
-    before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.parquet")}
+    # --resume on a finished study has nothing left to run: exit 0, the folder unchanged
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
     again = utm("sweep", str(study), "--out", str(out), "--resume", "--no-progress",
                 "--workers", "1", "--no-figures")
     assert again.returncode == 0, again.stderr
-    assert {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.parquet")} == before
+    assert again.stdout.splitlines()[-1] == (f"nothing left to run: the 2 runs in {out}/ were "
+                                             "all finished before; its files are unchanged")
+    assert "cell 000: city:7:300 margin=2 airspace=levels" in again.stdout
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
 
 
 def free_port() -> int:

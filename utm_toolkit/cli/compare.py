@@ -170,16 +170,23 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="output directory: empty or new (see --resume, --overwrite); each "
                         "finished run is appended to DIR/routes.jsonl as it ends and "
                         "DIR/manifest.json says whether the comparison completed")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the unfinished comparison in --out (same world, pairs, "
-                        "planners, runs, seed...), skipping the runs it holds")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace the comparison in --out")
     add_engine_arguments(p, default="in this process, one run at a time (the cleanest "
                             "timing); with --workers N or --scheduler the runs go to the "
                             "study engine (Dask on 127.0.0.1), like utm sweep")
+    add_folder_arguments(p, "comparison", "same world, pairs, planners, runs, seed...")
+    p.set_defaults(func=_cmd_compare)
+
+
+def add_folder_arguments(p: argparse.ArgumentParser, what: str, same: str) -> None:
+    """What `utm compare` and `utm sweep` share about their journalled --out folder and the
+    engine: --resume, --overwrite, --connect-timeout, --no-figures, --no-progress."""
+    p.add_argument("--resume", action="store_true",
+                   help=f"continue the unfinished {what} in --out ({same}), skipping the "
+                        f"runs it holds; a finished {what} has nothing left to run (exit 0)")
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"replace the {what} in --out (only a {what}'s own files are "
+                        "removed)")
     p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
-                   help="how long to wait for --scheduler (s, default 5)")
+                   help="how long to wait for --scheduler and its handshake (s, default 5)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_compare)

@@ -24,15 +24,9 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="output folder (new or empty; or the interrupted study's with "
                         "--resume)")
     add_engine_arguments(p)
-    p.add_argument("--resume", action="store_true",
-                   help="continue the interrupted study in DIR, skipping its finished runs "
-                        "(a finished study: nothing left to run, exit 0)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace the study in DIR (only a study's files are removed)")
-    p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
-                   help="how long to wait for --scheduler (s, default 5)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from .compare import add_folder_arguments
+
+    add_folder_arguments(p, "study", "the same study file's worlds, grid, seeds...")
     p.set_defaults(func=_cmd_sweep)
 
 

@@ -195,7 +195,7 @@ class ResultStore(JournalledFolder):
                     raise self.fail(f"{RUNS}/{e.name}/{f}: not a file of a study")
             d = Path(e.path)
             if (d / PART).exists():
-                table = read_part(d / PART, self._kind)
+                table = read_part(d / PART, self._kind, StudyFolderError)
                 self._parts[task] = set(table.column("i").to_pylist())
             elif (d / JOURNAL).exists():
                 self._prior[task] = read_task_journal(d / JOURNAL, self._kind)

@@ -105,16 +105,16 @@ def read_part(path: Path, kind: str, error: Any = None) -> pa.Table:
 
     Raises
     ------
-    StudyFolderError (or ``error``)
+    InputError (or ``error``)
         Naming the part and what is wrong (not a regular file, truncated, other columns).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from ..errors import InputError
     from ..io.inputs import read_bytes
-    from .store import StudyFolderError
 
-    err = error or StudyFolderError
+    err = error or InputError
     data = read_bytes(path, "Parquet part", error=err)
     try:
         table = pq.read_table(pa.BufferReader(data))
