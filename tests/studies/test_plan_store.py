@@ -12,7 +12,7 @@ import pytest
 
 from utm_toolkit.errors import OutputError
 from utm_toolkit.geometry.loaders import load_source
-from utm_toolkit.io.outputs import TMP_MARK
+from utm_toolkit.io.outputs import TMP_MARK, atomic_path
 from utm_toolkit.studies.plan import (
     auto_batch,
     plan_planner_study,
@@ -26,8 +26,7 @@ from utm_toolkit.studies.store import (
     MANIFEST,
     ResultStore,
     StudyFolderError,
-    atomic_write,
-    read_journal,
+    read_task_journal,
 )
 
 DOC = {"study": "p", "kind": "planners", "worlds": ["city:7:300"],
@@ -165,30 +164,46 @@ def test_resuming_with_other_runs_is_refused(tmp_path: Path) -> None:
         store.start(a, Changed(), {})
 
 
+def line(run: int, time_ms: float) -> dict:
+    """A planner run's line (routes.jsonl fields)."""
+    return {"scenario": "pair001", "planner": "astar3d", "config": "astar3d", "run": run,
+            "seed": run, "options": {}, "status": "solved", "length_m": 12.0,
+            "time_ms": time_ms, "waypoints": [[0, 0, 0], [12, 0, 0]], "margin_m": 0.0,
+            "min_clearance_m": None, "expansions": 4, "message": "", "airspace": "levels"}
+
+
 def test_journals_keep_every_whole_line_and_drop_a_cut_one(tmp_path: Path) -> None:
     store = started(tmp_path, FakeStudy("a", 2))
     store = ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
-    store.append(3, {"i": 7, "row": {"x": 1.5}})
-    store.append(3, {"i": 8, "row": {"x": float("nan")}})
-    store.append(3, {"i": 7, "row": {"x": 99}})  # a retried run: the first arrival stays
+    store.append(3, {"i": 7, "line": line(0, 1.5)})
+    store.append(3, {"i": 8, "line": line(1, 2.5)})
+    store.append(3, {"i": 7, "line": line(0, 99)})  # a retried run: the first arrival stays
     path = store.task_dir(3) / JOURNAL
     with open(path, "a") as fh:  # what a SIGKILL in the middle of a write leaves
-        fh.write('{"i": 9, "row": {"x"')
+        fh.write('{"i": 9, "line": {"x"')
     store.close()
-    got = read_journal(path)
-    assert sorted(got) == [7, 8] and got[7]["row"]["x"] == 1.5
+    got = read_task_journal(path, "planners")
+    assert sorted(got) == [7, 8] and got[7]["line"]["time_ms"] == 1.5
     again = ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
     assert sorted(again.reopen_journal(3)) == [7, 8]
-    again.append(3, {"i": 9, "row": {"x": 2}})  # on a line of its own after the cut one
+    again.append(3, {"i": 9, "line": line(0, 2)})  # on a line of its own after the cut one
     again.close()
-    assert sorted(read_journal(path)) == [7, 8, 9]
+    assert sorted(read_task_journal(path, "planners")) == [7, 8, 9]
+    # a whole line of the wrong shape is not a cut one: the folder is refused, unchanged
+    with open(path, "a") as fh:
+        fh.write('{"i": 10, "line": {"run": Infinity}}\n')
+    before = path.read_bytes()
+    with pytest.raises(StudyFolderError, match=r"_journal.jsonl line 4: not a run of a "
+                                               r"planners study \(line.scenario is missing"):
+        ResultStore.open(tmp_path, FakeStudy("a", 2), resume=True)
+    assert path.read_bytes() == before
 
 
 def test_a_part_replaces_its_journal_atomically(tmp_path: Path) -> None:
     import pyarrow.parquet as pq
 
     store = started(tmp_path, FakeStudy("a", 2))
-    store.append(0, {"i": 0})
+    store.append(0, {"i": 0, "line": line(0, 1.0)})
     store.finish_task(0, pa.table({"i": [0]}))
     d = store.task_dir(0)
     assert store.task_done(0) and not (d / JOURNAL).exists()
@@ -199,11 +214,98 @@ def test_a_part_replaces_its_journal_atomically(tmp_path: Path) -> None:
 def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path: Path) -> None:
     target = tmp_path / "t.csv"
     target.write_text("old")
-
-    def boom(p: Path) -> None:
-        p.write_text("half")
-        raise OSError("disk full")
-
-    with pytest.raises(OutputError, match="study output .*t.csv: cannot write .*disk full"):
-        atomic_write(target, boom)
+    with pytest.raises(OutputError, match="study output .*t.csv: cannot write .*disk full"), \
+            atomic_path(target, "study output") as tmp:
+        tmp.write_text("half")
+        raise OSError(28, "disk full")
     assert target.read_text() == "old" and os.listdir(tmp_path) == ["t.csv"]
+
+
+def _snapshot(d: Path) -> dict[str, object]:
+    return {str(p): (p.read_bytes() if p.is_file() and not p.is_symlink() else p.lstat().st_mode)
+            for p in sorted(d.rglob("*"))}
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("plan_string", "study.json: plan: expected a mapping with digest"),
+    ("spec_list", "study.json: spec: expected a mapping, got a list"),
+    ("manifest_fifo", "study.json: is a FIFO"),
+    ("manifest_devzero", "study.json: is a character device"),
+    ("manifest_deep", "JSON nested deeper than 64 levels"),
+    ("part_truncated", "runs/task=000000/part-0.parquet: not a Parquet part of a planners "
+                       "study (ArrowInvalid"),
+    ("part_other_columns", "part-0.parquet: not a Parquet part of a planners study"),
+    ("part_fifo", "runs/task=000000/part-0.parquet: a FIFO (named pipe) in a study's folder"),
+    ("journal_fifo", "runs/task=000001/_journal.jsonl: a FIFO (named pipe) in a study's folder"),
+    ("journal_inf", "_journal.jsonl line 1: not a run of a planners study (i: expected an "
+                    "integer from 0 to 1000000, got inf)"),
+    ("stray_dir", "runs/other: not a task's folder of a study"),
+    ("log_fifo", "logs/engine.log: a FIFO (named pipe) in a study's folder"),
+    ("failures_bad", "failures.jsonl line 1: not a failure record of a study (task is missing"),
+    ("runs_file", "runs: a file where the study writes a folder"),
+])
+def test_a_study_folder_that_does_not_validate_is_refused_unchanged(
+        tmp_path: Path, damage: str, needle: str) -> None:
+    import pyarrow.parquet as pq
+
+    from utm_toolkit.studies.tables import schema
+
+    a = FakeStudy("a", 2)
+    store = started(tmp_path, a)
+    store.finish_task(0, schema("planners").empty_table())
+    store.append(1, {"i": 1, "line": line(0, 1.0)})
+    store.record_failure({"kind": "lost_attempt", "task": 1})
+    store.close()
+    (tmp_path / "logs").mkdir()
+    ResultStore.open(tmp_path, a, resume=True)  # the undamaged folder resumes
+    m, part = tmp_path / MANIFEST, store.task_dir(0) / "part-0.parquet"
+    journal = store.task_dir(1) / JOURNAL
+    doc = json.loads(m.read_text())
+    if damage in ("plan_string", "spec_list"):
+        doc["plan" if damage == "plan_string" else "spec"] = "x" if damage == "plan_string" \
+            else [1]
+        m.write_text(json.dumps(doc))
+    elif damage == "manifest_fifo":
+        m.unlink()
+        os.mkfifo(m)
+    elif damage == "manifest_devzero":
+        m.unlink()
+        m.symlink_to("/dev/zero")
+    elif damage == "manifest_deep":
+        m.write_text('{"format": "utm-study/1", "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    elif damage == "part_truncated":
+        part.write_bytes(part.read_bytes()[:-40])
+    elif damage == "part_other_columns":
+        pq.write_table(pa.table({"i": [0], "x": ["y"]}), part)
+    elif damage == "part_fifo":
+        part.unlink()
+        os.mkfifo(part)
+    elif damage == "journal_fifo":
+        journal.unlink()
+        os.mkfifo(journal)
+    elif damage == "journal_inf":
+        journal.write_text('{"i": Infinity, "line": {}}\n')
+    elif damage == "stray_dir":
+        (tmp_path / "runs" / "other").mkdir()
+    elif damage == "log_fifo":
+        os.mkfifo(tmp_path / "logs" / "engine.log")
+    elif damage == "failures_bad":
+        (tmp_path / "failures.jsonl").write_text('{"kind": "lost_attempt"}\n')
+    else:
+        import shutil
+
+        shutil.rmtree(tmp_path / "runs")
+        (tmp_path / "runs").write_text("x")
+    before = _snapshot(tmp_path)
+    with pytest.raises(StudyFolderError) as ei:
+        ResultStore.open(tmp_path, a, resume=True)
+    assert needle in str(ei.value) and "\n" not in str(ei.value), str(ei.value)
+    assert _snapshot(tmp_path) == before
+    # --overwrite removes the study's own files (and nothing else) and starts again
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(StudyFolderError, match=r"holds files that are not a study's "
+                                               r"\(notes.txt\)"):
+        ResultStore.open(tmp_path, a, resume=False, overwrite=True)
+    os.unlink(tmp_path / "notes.txt")
+    fresh = ResultStore.open(tmp_path, a, resume=False, overwrite=True)
+    assert not fresh.resuming and os.listdir(tmp_path) == []
