@@ -27,7 +27,9 @@ if TYPE_CHECKING:  # pragma: no cover
 OMPL_STATUS = ("unknown status", "invalid start", "invalid goal", "unrecognized goal type",
                "timeout", "approximate solution", "exact solution", "crash", "abort",
                "infeasible")
-_STATUS_CODE = {"solved": 6, "timeout": 4, "no_path": 9, "failed": 7}
+#: ompl::base::PlannerStatus codes of our statuses.
+_STATUS_CODE = {"solved": 6, "timeout": 4, "no_path": 9, "failed": 7, "invalid_start": 1,
+                "invalid_goal": 2}
 
 #: Run properties written per run: (OMPL property name, type).
 RUN_PROPERTIES = (("time", "REAL"), ("solved", "BOOLEAN"), ("status", "ENUM"),

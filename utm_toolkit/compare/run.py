@@ -154,7 +154,7 @@ def _integer(value: Any, what: str, lo: int, hi: int) -> int:
 #: A finished run as ``routes.jsonl`` holds it, by its key ``(scenario, config, run)``.
 RunLines = Mapping[tuple[str, str, int], Mapping[str, Any]]
 
-#: The ``utm plan --json`` fields a run's line carries (DESIGN.md contract).
+#: The ``utm plan --json`` fields a run's line carries (its contract).
 ROUTE_FIELDS = ("planner", "status", "length_m", "time_ms", "expansions", "waypoints",
                 "margin_m", "min_clearance_m", "message")
 

@@ -46,7 +46,7 @@ class PlannerCell:
 
 @dataclass(frozen=True)
 class TrafficCell:
-    """One world with one margin, separation and demand level."""
+    """One world with one margin, regulation, separation and demand level."""
 
     index: int
     world: int
@@ -54,10 +54,12 @@ class TrafficCell:
     margin_m: float
     separation: tuple[float, float]
     flights: int
+    regulation: str | None = None
 
     @property
     def label(self) -> str:
-        return (f"{self.world_name} margin={self.margin_m:g} "
+        reg = f" regulation={self.regulation}" if self.regulation else ""
+        return (f"{self.world_name} margin={self.margin_m:g}{reg} "
                 f"separation={self.separation[0]:g},{self.separation[1]:g} "
                 f"flights={self.flights}")
 
@@ -161,10 +163,10 @@ def planner_cells(study: PlannerStudy, sources: Sequence[Any]) -> list[PlannerCe
 
 
 def traffic_cells(study: TrafficStudy) -> list[TrafficCell]:
-    combos = itertools.product(range(len(study.worlds)), study.margins_m, study.separations,
-                               study.flights)
-    return [TrafficCell(k, w, study.worlds[w].name, m, s, f)
-            for k, (w, m, s, f) in enumerate(combos)]
+    combos = itertools.product(range(len(study.worlds)), study.margins_m, study.regulations,
+                               study.separations, study.flights)
+    return [TrafficCell(k, w, study.worlds[w].name, m, s, f, reg)
+            for k, (w, m, reg, s, f) in enumerate(combos)]
 
 
 def plan_planner_study(study: PlannerStudy, cells: Sequence[PlannerCell], batch: int
@@ -187,16 +189,16 @@ def plan_planner_study(study: PlannerStudy, cells: Sequence[PlannerCell], batch:
 def plan_traffic_study(study: TrafficStudy, cells: Sequence[TrafficCell], batch: int
                        ) -> StudyPlan:
     """Runs per cell, repetition, strategy (every strategy on one demand in a row); tasks
-    group runs of one world and margin (one traffic lattice)."""
+    group runs of one world, margin and regulation (one traffic lattice)."""
     runs: list[TrafficRun] = []
-    groups: dict[tuple[int, float], list[int]] = {}
+    groups: dict[tuple[int, float, str | None], list[int]] = {}
     for c in cells:
         for r in range(study.runs):
             for k in range(len(study.strategies)):
                 run = TrafficRun(len(runs), c.index, k, r, study.seed + r)
                 runs.append(run)
-                groups.setdefault((c.world, c.margin_m), []).append(run.i)
-    tasks = _chunk([(w, idx) for (w, _), idx in groups.items()], batch)
+                groups.setdefault((c.world, c.margin_m, c.regulation), []).append(run.i)
+    tasks = _chunk([(w, idx) for (w, _, _), idx in groups.items()], batch)
     return StudyPlan("traffic", tuple(cells), tuple(runs), tasks, batch)
 
 

@@ -52,7 +52,7 @@ TOP_KEYS = {
 }
 GRID_KEYS = {
     "planners": ("margin_m", "airspace", "regulation"),
-    "traffic": ("flights", "separation", "margin_m"),
+    "traffic": ("flights", "separation", "margin_m", "regulation"),
 }
 WORLD_KEYS = ("source", "name", "levels", "resolution_m", "origin", "bbox", "level_height_m",
               "default_height_m")
@@ -179,13 +179,14 @@ class PlannerStudy(Study):
 @dataclass(frozen=True)
 class TrafficStudy(Study):
     """Traffic strategies on generated demand, for every combination of demand level
-    (flights), separation and margin; ``runs`` repetitions (demand seed ``seed + run``),
-    every strategy on the same demand."""
+    (flights), separation, margin and regulation; ``runs`` repetitions (demand seed ``seed +
+    run``), every strategy on the same demand."""
 
     strategies: tuple[StrategyConfig, ...] = ()
     flights: tuple[int, ...] = ()
     separations: tuple[tuple[float, float], ...] = ((30.0, 10.0),)
     margins_m: tuple[float, ...] = (2.0,)
+    regulations: tuple[str | None, ...] = (None,)
     demand: DemandSpec = field(default_factory=DemandSpec)
     max_delay_s: float = 600.0
     vehicle: str = "ardrone2"
@@ -200,7 +201,8 @@ class TrafficStudy(Study):
                 "strategies": [[c.name, dict(c.options)] for c in self.strategies],
                 "grid": {"flights": list(self.flights),
                          "separation": [list(s) for s in self.separations],
-                         "margin_m": list(self.margins_m)},
+                         "margin_m": list(self.margins_m),
+                         "regulation": list(self.regulations)},
                 "demand": self.demand.to_json(), "runs": self.runs, "seed": self.seed,
                 "max_delay_s": self.max_delay_s, "vehicle": self.vehicle,
                 "cruise_speed_m_s": self.cruise_speed_m_s, "resolution_m": self.resolution_m}
@@ -464,10 +466,27 @@ class _Validator:
             return self.planner_study(d, grid, common)
         return self.traffic_study(d, grid, common)
 
+    def regulations(self, values: list[Any]) -> list[str | None]:
+        """``grid.regulation``: profile names or files (checked now), None for none."""
+        from ..geometry.regulations import get_profile
+
+        regs: list[str | None] = []
+        for r in values:
+            if r is None:
+                regs.append(None)
+                continue
+            s = self.text(r, "grid.regulation")
+            if s.lower().endswith((".yaml", ".yml", ".json")):
+                s = self.file_name(s, "grid.regulation")
+            self.at = "grid.regulation"
+            get_profile(s)
+            regs.append(s)
+        self.unique(regs, "grid.regulation")
+        return regs
+
     def planner_study(self, d: dict[str, Any], grid: dict[str, Any],
                       common: dict[str, Any]) -> PlannerStudy:
         from ..compare.run import normalize_planners
-        from ..geometry.regulations import get_profile
         from ..planners.base import Airspace
 
         specs = self.configs(d["planners"], "planners", "planners")
@@ -493,18 +512,7 @@ class _Validator:
             self.at = "grid.airspace"
             airspaces.append(str(Airspace.parse(self.text(a, "grid.airspace"))))
         self.unique(airspaces, "grid.airspace")
-        regs: list[str | None] = []
-        for r in reg_vals:
-            if r is None:
-                regs.append(None)
-                continue
-            s = self.text(r, "grid.regulation")
-            if s.lower().endswith((".yaml", ".yml", ".json")):
-                s = self.file_name(s, "grid.regulation")
-            self.at = "grid.regulation"
-            get_profile(s)
-            regs.append(s)
-        self.unique(regs, "grid.regulation")
+        regs = self.regulations(reg_vals)
         # Every planner in every airspace of the grid, or a cell would compare problems.
         for c in configs:
             airs = c.make().specs.airspaces
@@ -550,8 +558,10 @@ class _Validator:
         flight_vals = self.values(grid["flights"], "grid.flights")
         sep_vals = self.values(raw, "grid.separation")
         margin_vals = self.values(grid.get("margin_m", 2.0), "grid.margin_m")
+        reg_vals = self.values(grid.get("regulation"), "grid.regulation")
         n_cells = self.cells([("worlds", len(common["worlds"])), ("margins", len(margin_vals)),
-                              ("separations", len(sep_vals)), ("flights", len(flight_vals))])
+                              ("regulations", len(reg_vals)), ("separations", len(sep_vals)),
+                              ("flights", len(flight_vals))])
         self.runs_total(n_cells * len(specs) * common["runs"],
                         f"{n_cells} cells x {len(specs)} strategies x {common['runs']} runs")
         strategies = []
@@ -575,6 +585,7 @@ class _Validator:
         margins = [self.number(m, "grid.margin_m", 0.0, MAX_MARGIN_M, unit="m")
                    for m in margin_vals]
         self.unique(margins, "grid.margin_m")
+        regs = self.regulations(reg_vals)
         dem = self.mapping(d.get("demand", {}) or {}, "demand", DEMAND_KEYS)
         ports: int | str = 40
         if "vertiports" in dem:
@@ -630,7 +641,8 @@ class _Validator:
                             f"number of m >= {MIN_RESOLUTION_M:g}")
         return TrafficStudy(
             **common, strategies=tuple(strategies), flights=tuple(flights),
-            separations=tuple(seps), margins_m=tuple(margins), demand=demand,
+            separations=tuple(seps), margins_m=tuple(margins), regulations=tuple(regs),
+            demand=demand,
             max_delay_s=self.number(d.get("max_delay_s", 600.0), "max_delay_s", 0.0,
                                     MAX_DURATION_S, unit="s"),
             vehicle=vehicle, cruise_speed_m_s=cruise_f, resolution_m=resolution)

@@ -25,8 +25,8 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Columns a planner study adds in front of compare's tidy columns.
 PLANNER_CELL_COLUMNS = ("cell", "world", "margin_m", "regulation")
 #: Columns a traffic study's cell contributes.
-TRAFFIC_CELL_COLUMNS = ("cell", "world", "margin_m", "separation_h_m", "separation_v_m",
-                        "flights")
+TRAFFIC_CELL_COLUMNS = ("cell", "world", "margin_m", "regulation", "separation_h_m",
+                        "separation_v_m", "flights")
 TRAFFIC_RUN_COLUMNS = ("strategy", "config", "options", "run", "seed", "status", "message")
 #: Traffic metrics the summary reports (median and quartiles over a cell's repetitions).
 TRAFFIC_SUMMARY = ("conflict_pairs", "los_events", "delay_mean_s", "acceptance_rate",
@@ -72,9 +72,8 @@ def part_table(plan: StudyPlan, rows: Sequence[Mapping[str, Any]]) -> pa.Table:
         run = plan.runs[int(out["i"])]
         cell = plan.cells[run.cell]
         rec: dict[str, Any] = {"i": run.i, "cell": cell.index, "world": cell.world_name,
-                               "margin_m": cell.margin_m}
+                               "margin_m": cell.margin_m, "regulation": cell.regulation}
         if plan.kind == "planners":
-            rec["regulation"] = cell.regulation
             rec.update(RunRecord.from_line(out["line"]).__dict__)
             rec["line"] = json.dumps(out["line"], allow_nan=False)
         else:
@@ -240,6 +239,7 @@ def traffic_tables(df: pd.DataFrame, plan: StudyPlan, labels: Sequence[str]
             ok = s[s["status"] == "ok"]
             r: dict[str, Any] = {
                 "cell": cell.index, "world": cell.world_name, "margin_m": cell.margin_m,
+                "regulation": cell.regulation,
                 "separation_h_m": cell.separation[0], "separation_v_m": cell.separation[1],
                 "flights": cell.flights, "config": label,
                 "strategy": s["strategy"].iloc[0] if len(s) else label.split("[")[0],
@@ -255,17 +255,18 @@ def traffic_tables(df: pd.DataFrame, plan: StudyPlan, labels: Sequence[str]
         sub["scenario"] = "flights=" + sub["flights"].astype(str)
         sub["status"] = np.where(sub["status"] == "ok", "solved", "failed")
         w = paired_wilcoxon(sub, labels, TRAFFIC_TESTS)
-        world, margin, (h, v) = key
-        tests.append(_prepend(w, {"world": world, "margin_m": margin, "separation_h_m": h,
-                                  "separation_v_m": v}))
+        world, margin, reg, (h, v) = key
+        tests.append(_prepend(w, {"world": world, "margin_m": margin, "regulation": reg,
+                                  "separation_h_m": h, "separation_v_m": v}))
     return summary, pd.concat(tests, ignore_index=True)
 
 
 def _traffic_groups(plan: StudyPlan) -> dict[tuple[Any, ...], list[int]]:
-    """Cells by (world, margin, separation): one demand axis each."""
+    """Cells by (world, margin, regulation, separation): one demand axis each."""
     groups: dict[tuple[Any, ...], list[int]] = {}
     for c in plan.cells:
-        groups.setdefault((c.world_name, c.margin_m, c.separation), []).append(c.index)
+        groups.setdefault((c.world_name, c.margin_m, c.regulation, c.separation),
+                          []).append(c.index)
     return groups
 
 
@@ -277,10 +278,11 @@ def traffic_figures(df: pd.DataFrame, plan: StudyPlan, labels: Sequence[str], ou
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for k, ((world, margin, (h, v)), cells) in enumerate(_traffic_groups(plan).items()):
+    for k, ((world, margin, reg, (h, v)), cells) in enumerate(_traffic_groups(plan).items()):
         sub = df[df["cell"].isin(cells)]
-        title = f"{world}: margin {margin:g} m, separation H {h:g} m, V {v:g} m"
-        name = slug(k, f"capacity {world} margin={margin:g} sep={h:g},{v:g}")
+        rule = f"regulation {reg}" if reg else f"margin {margin:g} m"
+        title = f"{world}: {rule}, separation H {h:g} m, V {v:g} m"
+        name = slug(k, f"capacity {world} margin={margin:g} {reg or ''} sep={h:g},{v:g}")
         paths.append(capacity_figure(sub, labels, title, out_dir / f"{name}.png"))
     return paths
 

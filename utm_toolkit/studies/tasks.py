@@ -142,10 +142,12 @@ class TrafficItem:
 
 @dataclass(frozen=True)
 class TrafficBatch:
-    """A traffic task: runs on one world with one margin (one traffic lattice)."""
+    """A traffic task: runs on one world with one margin and regulation (one traffic
+    lattice)."""
 
     task: int
     margin_m: float
+    regulation: str | None
     base_seed: int  # vertiports are placed with it, the same network for every run
     demand: Any  # spec.DemandSpec
     max_delay_s: float
@@ -164,12 +166,12 @@ def _vertiports(world: Any, b: TrafficBatch) -> Any:
 
         if isinstance(b.demand.vertiports, str):
             return read_vertiports(b.demand.vertiports)
-        lattice = build_lattice(world, b.margin_m, b.resolution_m)
+        lattice = build_lattice(world, b.margin_m, b.resolution_m, regulation=b.regulation)
         return place_vertiports(lattice, int(b.demand.vertiports), b.base_seed,
                                 b.demand.vertiport_spacing_m)
 
-    key = (b.margin_m, b.resolution_m, b.demand.vertiports, b.demand.vertiport_spacing_m,
-           b.base_seed)
+    key = (b.margin_m, b.regulation, b.resolution_m, b.demand.vertiports,
+           b.demand.vertiport_spacing_m, b.base_seed)
     return derived(world, "studies.vertiports", key, build)
 
 
@@ -190,7 +192,7 @@ def run_traffic(world: Any, b: TrafficBatch, it: TrafficItem) -> dict[str, Any]:
         res = plan_traffic(world, demand, it.strategy, it.separation, margin_m=b.margin_m,
                            max_delay_s=b.max_delay_s, vehicle=b.vehicle,
                            cruise_speed_m_s=b.cruise_speed_m_s, resolution_m=b.resolution_m,
-                           strategy_options=dict(it.options))
+                           strategy_options=dict(it.options), regulation=b.regulation)
         metrics = _jsonable(res.metrics)
     except Exception as exc:  # a strategy's failure is data, like a planner's
         first = str(exc).splitlines()[0] if str(exc) else ""

@@ -1,12 +1,13 @@
 """Exact loss-of-separation detection on piecewise-linear 4D trajectories.
 
-The "Separation" contract: two airborne drones lose separation when, at the same instant, their horizontal
-distance is < H and their vertical distance is < V. A flight is airborne over the closed
-interval from its first row to its last. For every pair of pieces (consecutive rows of one
-flight) whose times overlap, the offset between the drones is linear in time, so the set of
-instants with ``|dh| < H`` is an open interval given by a quadratic's roots and the set with
-``|dz| < V`` an open interval given by a linear function; the pieces are in loss of
-separation exactly where both meet the closed common time (:func:`._sep_kernels.los_interval`).
+The "Separation" contract: two airborne drones lose separation when, at the same instant,
+their horizontal distance is < H and their vertical distance is < V. A flight is airborne
+over the closed interval from its first row to its last. For every pair of pieces
+(consecutive rows of one flight) whose times overlap, the offset between the drones is
+linear in time, so the set of instants with ``|dh| < H`` is an open interval given by a
+quadratic's roots and the set with ``|dz| < V`` an open interval given by a linear function;
+the pieces are in loss of separation exactly where both meet the closed common time
+(:func:`._sep_kernels.los_interval`).
 
 A space-time hash index (:class:`SpaceTimeIndex`) keeps this from costing all ``N^2`` piece
 pairs: a piece is only tested against the pieces registered in the (x, y, z, t) buckets its
@@ -16,8 +17,7 @@ Counting (``metrics.json``): ``conflict_pairs`` is the number of flight pairs th
 separation at least once; ``los_events`` the number of maximal time intervals of loss of
 separation summed over those pairs (intervals of consecutive pieces that touch are one
 event; a single shared instant, like a landing and a take-off on one pad at the same time,
-is an event too). Distances within :data:`TOL_M` of H or V count as separated.
-"""
+is an event too). Distances within :data:`TOL_M` of H or V count as separated."""
 
 from __future__ import annotations
 
