@@ -215,7 +215,8 @@ FLIGHTS_1000 = "[" + ", ".join(str(i) for i in range(1, 1001)) + "]"
     # a 1e6-cell grid is refused from the axes' lengths, before any cell or value is made
     (("grid: {flights: [10, 20], separation: [[30, 10], \"50,15\"], margin_m: 2}",
       f"grid: {{flights: {FLIGHTS_1000}, margin_m: {FLIGHTS_1000}}}"),
-     "grid: 1 worlds x 1000 margins x 1 separations x 1000 flights = 1000000 cells; a study "
+     "grid: 1 worlds x 1000 margins x 1 regulations x 1 separations x 1000 flights = 1000000 "
+     "cells; a study "
      "may have at most 10000"),
     ((("flights: [10, 20]", f"flights: {FLIGHTS_1000}"), ("runs: 3", "runs: 300")),
      "top level: 2000 cells x 2 strategies x 300 runs = 1200000 runs; a study may have at "
