@@ -13,7 +13,7 @@ from typing import Any, Literal
 from ..errors import InputError, interruption
 from ..io.inputs import shown
 from ..io.limits import MAX_CONFIGS, MAX_RUNS, MAX_SEED
-from ..planners.base import FAILED, Airspace
+from ..planners.base import FAILED
 from .results import ComparisonResult, RunRecord
 from .scenario import Scenario
 
@@ -136,12 +136,11 @@ def check_comparison(scenarios: Sequence[Scenario], planners: Sequence[PlannerSp
     instances = {c.label: c.make() for c in configs}
     # Every planner in the scenarios' airspaces, or the comparison would compare problems.
     for sc in scenarios:
-        air = Airspace.parse(sc.airspace)
         for c in configs:
-            if air.kind not in instances[c.label].specs.airspaces:
-                raise InputError(f"planner {c.label!r} cannot honour airspace {air} of "
-                                 f"scenario {sc.name!r}; compare planners in one airspace "
-                                 "they all support")
+            why = instances[c.label].specs.refuses(c.label, sc.airspace,
+                                                   f"scenario {sc.name!r}")
+            if why is not None:
+                raise InputError(f"{why}; compare planners in one airspace they all support")
     return Checked(scenarios, configs, instances, runs, seed)
 
 

@@ -264,6 +264,17 @@ class PlannerSpecs:
                              "probabilistic or none")
         object.__setattr__(self, "airspaces", frozenset(self.airspaces))
 
+    def refuses(self, name: str, airspace: Airspace | str, where: str = "") -> str | None:
+        """Why planner ``name`` with these specs cannot honour ``airspace`` (``where`` says
+        whose airspace it is), or None when it can: the one airspace check of planning,
+        comparisons and studies."""
+        air = Airspace.parse(airspace)
+        if air.kind in self.airspaces:
+            return None
+        of = f" of {where}" if where else ""
+        return (f"planner {name!r} cannot honour airspace {air}{of} (it plans in "
+                f"{' or '.join(sorted(self.airspaces))})")
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -509,10 +520,9 @@ class BasePlanner:
     # ------------------------------------------------------------------ helpers
     def check_airspace(self, problem: Problem) -> None:
         """Refuse a problem whose airspace this planner does not declare it can honour."""
-        if problem.space.kind not in self.specs.airspaces:
-            raise PlanningError(
-                f"planner {self.name!r} cannot honour airspace {problem.space} (it plans in "
-                f"{' or '.join(sorted(self.specs.airspaces))})")
+        why = self.specs.refuses(self.name, problem.space)
+        if why is not None:
+            raise PlanningError(why)
 
     @staticmethod
     def termination(problem: Problem, given: Termination | None = None) -> Termination:

@@ -40,10 +40,9 @@ def plan(problem: Problem, planner: str | Planner = "astar3d", *, smooth: bool =
     if inst.specs.needs_world and problem.world is None:
         raise PlanningError(f"planner {inst.name!r} needs a world (buildings), not only an "
                             "occupancy grid")
-    if problem.space.kind not in inst.specs.airspaces:
-        raise PlanningError(
-            f"planner {inst.name!r} cannot honour airspace {problem.space} (it plans in "
-            f"{' or '.join(sorted(inst.specs.airspaces))})")
+    why = inst.specs.refuses(inst.name, problem.space)
+    if why is not None:
+        raise PlanningError(why)
     # a planner written before terminations takes the problem alone
     res = inst.plan(problem) if termination is None else inst.plan(problem, termination)
     return finish(res, problem, smooth)

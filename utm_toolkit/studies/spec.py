@@ -515,12 +515,11 @@ class _Validator:
         regs = self.regulations(reg_vals)
         # Every planner in every airspace of the grid, or a cell would compare problems.
         for c in configs:
-            airs = c.make().specs.airspaces
+            specs = c.make().specs
             for a in airspaces:
-                if Airspace.parse(a).kind not in airs:
-                    raise self.fail("planners", f"planner {c.label!r} cannot honour airspace "
-                                    f"{a} of grid.airspace (it plans in "
-                                    f"{' or '.join(sorted(airs))})")
+                why = specs.refuses(c.label, a, "grid.airspace")
+                if why is not None:
+                    raise self.fail("planners", why)
         pairs_file = None
         pairs: int | None = None
         if "pairs_file" in d:
