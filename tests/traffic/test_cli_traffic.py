@@ -85,18 +85,97 @@ def test_bad_demand_file(tmp_path, capsys) -> None:  # type: ignore[no-untyped-d
     assert "row 2: flight_id 'A' duplicates row 1" in err and err.count("\n") == 1
 
 
-def test_fly_png_html_and_listing(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+@pytest.fixture(scope="module")
+def envelope_file(tmp_path_factory) -> str:  # type: ignore[no-untyped-def]
+    """A small measured envelope (few runs: the tests' time), written by the command."""
+    path = tmp_path_factory.mktemp("env") / "ardrone2.json"
+    assert main(["vehicle", "envelope", "ardrone2", "--wind", "0,4", "--runs", "3",
+                 "--landings", "4", "--out", str(path)]) == 0
+    return str(path)
+
+
+def test_vehicle_envelope_file(envelope_file, capsys) -> None:  # type: ignore[no-untyped-def]
+    from utm_toolkit.sim.envelope import read_envelopes
+
+    envs = read_envelopes(envelope_file)
+    assert [e.wind_m_s for e in envs] == [0.0, 4.0]
+    assert envs[0].horizontal_m < envs[1].horizontal_m
+    assert envs[1].cruise_speed_m_s < envs[0].cruise_speed_m_s  # slower in wind
+    assert all(e.quantile == 0.999 and e.runs == 3 and e.landings == 4 for e in envs)
+    assert main(["vehicle", "list"]) == 0
+    assert "ardrone2" in capsys.readouterr().out
+
+
+def test_fly_png_html_and_listing(tmp_path, capsys, envelope_file) -> None:  # type: ignore[no-untyped-def]
     assert main(["traffic", "--list-strategies"]) == 0
     assert "deconflict" in capsys.readouterr().out
     png, html = tmp_path / "f.png", tmp_path / "s.html"
     args = ["traffic", "--world", "city:1:400", "--vertiports", "6", "--flights", "6",
-            "--window", "60", "--fly", "--png", str(png), "--html", str(html), "--intents",
-            "2", "--out", str(tmp_path / "o")]
+            "--window", "60", "--fly", "--envelope", envelope_file, "--png", str(png),
+            "--html", str(html), "--intents", "2", "--out", str(tmp_path / "o")]
     assert main(args) == 0
     out = capsys.readouterr().out
-    assert "flown" in out and "landed" in out
+    assert "flown" in out and "landed" in out and "conformance" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert html.read_text().startswith("<!DOCTYPE html>")
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["flown_landed"] == m["flights_accepted"]
-    assert m["flown_conflict_pairs_beyond_allowance"] == 0
+    assert m["flown_conflict_pairs"] == 0
+
+
+def test_robust_traffic_in_wind_end_to_end(tmp_path, capsys, envelope_file) -> None:  # type: ignore[no-untyped-def]
+    """--fly --wind with an envelope: robust plan, flown.csv within its contract, the
+    flown columns of flights.csv, F3548 intents on a given georeference and epoch."""
+    from implicitdict import ImplicitDict
+    from uas_standards.astm.f3548.v21.api import Volume4D
+
+    out = tmp_path / "o"
+    assert main(BASE + ["--fly", "--wind", "4,0,0", "--envelope", envelope_file,
+                        "--georef", "60.17,24.94", "--epoch", "2026-06-01T08:00:00Z",
+                        "--out", str(out), "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["envelope"]["wind_m_s"] == 4.0 and m["flown_los_events"] == 0
+    assert m["flown_landed"] == m["flights_accepted"] and m["flown_margin_kept"]
+    assert m["intersecting_intent_pairs"]["equal_priority"] == 0
+    with (out / "flights.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    acc = [r for r in rows if r["status"] == "accepted"]
+    assert acc and all(r["flown_status"] == "landed" and float(r["conformance"]) >= 0.95
+                       for r in acc)
+    with (out / "flown.csv").open() as fh:
+        flown = list(csv.reader(fh))
+    assert flown[0] == ["flight_id", "t", "x", "y", "z"]
+    assert {r[0] for r in flown[1:]} == {r["flight_id"] for r in acc}
+    doc = json.loads((out / "intents.json").read_text())
+    assert doc["epoch"].startswith("2026-06-01T08:00:00")
+    for e in doc["intents"]:
+        for v in e["volumes"]:
+            ImplicitDict.parse(v, Volume4D)
+    local = json.loads((out / "intents_local.json").read_text())
+    assert len(local["intents"]) == len(doc["intents"])
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--epoch", "tomorrow"], "epoch 'tomorrow': expected an RFC3339 date-time"),
+    (["--georef", "95,10"], "--georef '95,10': georeference origin"),
+    (["--georef", "60"], "--georef '60': expected 2 numbers"),
+    (["--noise", "-1,0"], "sensor noise '-1,0'"),
+])
+def test_bad_flight_inputs_exit_2_with_one_line(extra, match, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(BASE + extra) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and match in err, err
+
+
+def test_an_envelope_file_with_negative_errors_is_one_line(tmp_path, capsys,
+                                                           envelope_file) -> None:  # type: ignore[no-untyped-def]
+    doc = json.loads(open(envelope_file).read())
+    doc["classes"][0]["horizontal_m"] = -1.0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    assert main(BASE + ["--robust", "--envelope", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "classes[0]" in err and "horizontal_m" in err, err
+    # no class for the wind asked
+    assert main(BASE + ["--robust", "--wind", "6,0,0", "--envelope", envelope_file]) == 2
+    assert "no wind class covers 6 m/s" in capsys.readouterr().err

@@ -89,33 +89,98 @@ def test_reference_kernel_equals_route_reference_and_holds() -> None:
 
 
 def test_one_drone_flies_as_utm_simulate(world) -> None:  # type: ignore[no-untyped-def]
+    """One drone flown in the batch is the drone utm simulate flies, and its recorded rows
+    are a polyline within 5 cm of every simulated state (flown.csv's promise)."""
     # departure 10.5 s: the spin-up starts at 10.0 s, a multiple of dt, so the global clock
     # and fly()'s own clock meet exactly
     d = Demand((FlightRequest("one", (-100.0, -100.0), (100.0, 0.0), 10.5),))
     res = plan_traffic(world, d, "none", intents=False)
     (f,) = res.accepted
-    flown = fly_traffic(res, record_every_s=0.01)
+    flown = fly_traffic(res)
     alone = fly(f.plan.waypoints(), "ardrone2")
     t, p = flown.tracks["one"]
+    # the rows are states of the same flight
     ts = t - 10.0
     P = np.column_stack([np.interp(ts, alone.t, alone.states[:, k]) for k in range(3)])
     assert np.abs(P - p).max() < 1e-6
+    # every simulated airborne state is within 5 cm of the rows' polyline at its instant
+    air = (alone.t + 10.0 >= t[0]) & (alone.t + 10.0 <= t[-1])
+    Q = np.column_stack([np.interp(alone.t[air] + 10.0, t, p[:, k]) for k in range(3)])
+    assert np.linalg.norm(Q - alone.states[air, 0:3], axis=1).max() <= 0.05
+    assert len(t) < 0.2 * air.sum()  # far fewer rows than control steps
     assert flown.landed_s[0] - 10.0 == pytest.approx(alone.flight_time_s, abs=0.011)
     assert flown.status == ("landed",)
 
 
-def test_traffic_flies_within_its_allowance(world) -> None:  # type: ignore[no-untyped-def]
-    res = plan_traffic(world, random_demand(6, 25, 120.0), "deconflict", intents=False)
-    flown = fly_traffic(res)
+def test_gusts_and_noise_are_seeded_inputs(world) -> None:  # type: ignore[no-untyped-def]
+    d = Demand((FlightRequest("one", (-100.0, -100.0), (100.0, 0.0), 10.5),))
+    res = plan_traffic(world, d, "none", intents=False)
+    calm = fly_traffic(res)
+    a = fly_traffic(res, wind=(3.0, 0.0, 0.0), gust_m_s=1.0, sensor_noise=(0.05, 0.05),
+                    seed=4)
+    b = fly_traffic(res, wind=(3.0, 0.0, 0.0), gust_m_s=1.0, sensor_noise=(0.05, 0.05),
+                    seed=4)
+    c = fly_traffic(res, wind=(3.0, 0.0, 0.0), gust_m_s=1.0, sensor_noise=(0.05, 0.05),
+                    seed=5)
+    ta, pa = a.tracks["one"]
+    tb, pb = b.tracks["one"]
+    assert np.array_equal(ta, tb) and np.array_equal(pa, pb)  # the same seed, the same flight
+    assert not np.array_equal(pa, c.tracks["one"][1][: len(pa)])
+    assert a.max_dev_h_m[0] > calm.max_dev_h_m[0]
+    assert a.metrics()["fly_gust_m_s"] == 1.0 and a.metrics()["fly_sensor_noise"] == [0.05,
+                                                                                       0.05]
+
+
+def test_traffic_flown_in_wind_keeps_what_its_robust_plan_promised(world) -> None:  # type: ignore[no-untyped-def]
+    """Planned with a measured envelope in 4 m/s wind and flown in it (gusts and noise):
+    no loss of separation, the margin kept, every flight landed and conforming (F3548)."""
+    from utm_toolkit.sim.envelope import measure_envelope
+
+    env = measure_envelope("ardrone2", 4.0, runs=3, landings=6, seed=2)
+    res = plan_traffic(world, random_demand(6, 25, 120.0), "deconflict", margin_m=2.0,
+                       envelope=env)
+    assert res.metrics["margin_m"] == pytest.approx(2.0 + np.hypot(env.horizontal_m,
+                                                                   env.vertical_m))
+    assert res.tracking_allowance_m == (env.horizontal_m, env.vertical_m)
+    flown = fly_traffic(res, wind=(4.0, 0.0, 0.0), gust_m_s=env.gust_m_s,
+                        sensor_noise=(env.noise_m, env.noise_m_s), seed=1)
     m = flown.metrics()
-    assert m["flown_landed"] == len(res.accepted) == m["flown_flights"]
-    eh, ev = res.tracking_allowance_m
-    assert m["deviation_max_h_m"] < eh and m["deviation_max_v_m"] < ev
-    assert 0 < m["deviation_rms_m"] < 0.5
-    assert m["intent_conformance_min"] == 1.0
-    assert m["flown_conflict_pairs_beyond_allowance"] == 0
-    assert m["fly_drone_steps"] > 100 * 25
+    assert m["flown_landed"] == len(res.accepted) == m["flown_flights"] > 10
+    assert m["flown_conflict_pairs"] == 0 and m["flown_los_events"] == 0
+    assert m["flown_margin_kept"] and m["flown_min_clearance_m"] >= 2.0
+    assert m["flights_nonconforming"] == 0 and m["conformance_min"] >= 0.95
+    # the flown separation independently: sampled closest approach of the flown rows
+    from utm_toolkit.traffic.separation import detect_conflicts
+
+    assert detect_conflicts(type(res.trajectories()).from_rows(flown.tracks), 30.0,
+                            10.0).conflict_pairs == 0
     for f in res.accepted:
         t, p = flown.tracks[f.request.flight_id]
         assert t[0] >= f.departure_s
         assert np.hypot(*(p[-1, :2] - np.asarray(f.request.goal))) < 0.3
+
+
+def test_conformance_counts_excursions_outside_the_intent(world) -> None:  # type: ignore[no-untyped-def]
+    """A flight flown in a wind its plan did not allow for strays from its intent: the
+    excursions are counted against the F3548 thresholds and the flight is non-conforming;
+    the share inside is the share of samples inside its volumes."""
+    import shapely
+
+    d = Demand((FlightRequest("one", (-100.0, -100.0), (100.0, 100.0), 0.0),))
+    res = plan_traffic(world, d, "none", (2.0, 1.0))  # buffers of 1 m and 0.5 m only
+    flown = fly_traffic(res, wind=(-3.5, -3.5, 0.0), gust_m_s=1.0, seed=3)  # a headwind
+    t, p = flown.tracks["one"]
+    # the flown trajectory sampled every 0.1 s, each sample against the volumes, brute force
+    ts = np.linspace(t[0], t[-1], int(np.ceil((t[-1] - t[0]) / 0.1)) + 1)
+    ps = np.column_stack([np.interp(ts, t, p[:, k]) for k in range(3)])
+    vols = res.intents().flights["one"]
+    inside = [any(v.time_start - 1e-9 <= tt <= v.time_end + 1e-9
+                  and v.altitude_lower - 0.01 <= pp[2] <= v.altitude_upper + 0.01
+                  and v.shape().buffer(0.01).covers(shapely.Point(pp[0], pp[1]))
+                  for v in vols) for tt, pp in zip(ts, ps, strict=True)]
+    share = float(np.mean(inside))
+    assert flown.conformance[0] == pytest.approx(share, abs=1e-9) and share < 0.95
+    assert flown.excursions[0] >= 1 and flown.longest_excursion_s[0] > 0.5
+    assert not flown.conforming()[0]
+    assert flown.metrics()["flights_nonconforming"] == 1
+    assert flown.excursion_spans["one"]

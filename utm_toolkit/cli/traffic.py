@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -19,8 +20,10 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="plan many drones at once: demand, strategies, conflicts, intents, flying",
         description="Plan a demand of many flights with a traffic strategy (none, layers, "
         "deconflict or a plugin), count losses of separation exactly, and optionally fly "
-        "every accepted flight and view them. --out writes flights.csv, trajectories.csv, "
-        "intents.json and metrics.json; --json prints the metrics.",
+        "every accepted flight (monitoring its conformance to its F3548 operational intent) "
+        "and view them. --out writes flights.csv, trajectories.csv, intents.json, "
+        "intents_local.json and metrics.json (and flown.csv with --fly); --json prints the "
+        "metrics.",
     )
     p.add_argument("--world", default="city:1:2000", metavar="SRC",
                    help="world: city:SEED[:SIZE_M], .world/.sdf file, ... (default "
@@ -66,8 +69,16 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="cruise speed (m/s, default the vehicle's)")
     s.add_argument("--resolution", type=float, default=0.0, metavar="M",
                    help="lattice cell size (m, default automatic)")
-    s.add_argument("--allowance", default="2,1", metavar="H,V",
-                   help="tracking-error allowance of the intents (m, default 2,1)")
+    s.add_argument("--allowance", default="0,0", metavar="H,V",
+                   help="tracking-error allowance of the intents beyond half the separation "
+                        "(m, default 0,0; --robust adds the measured envelope)")
+    s.add_argument("--robust", action="store_true",
+                   help="plan with the vehicle's measured tracking envelope in --wind: its "
+                        "errors added to the margin and the intents' allowance, its landing "
+                        "delay holding the pads, its cruise speed (implied by --fly)")
+    s.add_argument("--envelope", metavar="FILE",
+                   help="the envelope file to plan with (utm vehicle envelope --out); "
+                        "default: measured for --wind (cached)")
     o = p.add_argument_group("output")
     o.add_argument("--out", metavar="DIR", help="write the result files into DIR")
     o.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
@@ -75,7 +86,20 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="fly every accepted flight closed loop (quadrotor + PID, batched)")
     o.add_argument("--dt", type=float, default=0.01, metavar="S",
                    help="--fly control period (s, default 0.01)")
-    o.add_argument("--wind", default="0,0,0", metavar="X,Y,Z", help="--fly constant wind (m/s)")
+    o.add_argument("--wind", default="0,0,0", metavar="X,Y,Z",
+                   help="constant wind (m/s) flown with --fly and planned for with --robust")
+    o.add_argument("--gust", type=float, default=None, metavar="STD",
+                   help="gust deviation (m/s; default a fifth of the wind's speed)")
+    o.add_argument("--noise", default="0.05,0.05", metavar="P,V",
+                   help="sensor noise deviations of --fly and --robust: position (m), "
+                        "velocity (m/s) (default 0.05,0.05)")
+    o.add_argument("--fly-seed", type=int, default=0, metavar="S",
+                   help="seed of the gusts and the noise of --fly (default 0)")
+    o.add_argument("--georef", metavar="LAT,LON",
+                   help="WGS84 origin of the world frame, for the F3548 intents of a world "
+                        "without one (geodata worlds have their own)")
+    o.add_argument("--epoch", metavar="RFC3339", default=None,
+                   help="the time of second 0 of the traffic (default 2026-01-01T00:00:00Z)")
     o.add_argument("--view", action="store_true",
                    help="animate the traffic in meshcat (live server on 127.0.0.1)")
     o.add_argument("--html", metavar="FILE", help="write the animated scene as static HTML")
@@ -138,15 +162,39 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
     opts = _options(args.option)
     make_strategy(args.strategy, **opts)  # a bad name or option fails before any work
     _check_numbers_and_outputs(args)
-    if args.fly:
-        from ..sim.flight import check_flight_options
+    robust = args.robust or args.fly or args.envelope is not None
+    from ..sim.envelope import GUST_SHARE
+    from ..sim.flight import _wind_vector, check_flight_options, check_noise
+    from ..traffic.intents import parse_epoch
 
-        check_flight_options(args.vehicle, args.wind, 0.0, args.cruise_speed, args.dt)
+    wind = _wind_vector(args.wind)
+    wind_h = math.hypot(wind[0], wind[1])
+    gust = GUST_SHARE * wind_h if args.gust is None else args.gust
+    noise = check_noise(args.noise)
+    if args.fly or robust:
+        check_flight_options(args.vehicle, args.wind, gust, args.cruise_speed, args.dt)
+    parse_epoch(args.epoch)  # an epoch that is not RFC3339 fails before any work
+    georef = _georef(args.georef)
+    envelopes = None
+    if args.envelope is not None:
+        from ..sim.envelope import read_envelopes
+
+        envelopes = read_envelopes(args.envelope)
     world = load_world(args.world)
     if args.regulation is not None:
         from ..traffic.lattice import traffic_model
 
         traffic_model(world, args.margin, args.regulation)  # a bad profile fails now
+    envelope = None
+    margin = args.margin
+    if robust:
+        from ..sim.envelope import envelope_for, measure_envelope
+
+        envelope = (envelope_for(envelopes, wind_h, f"--envelope {args.envelope}")
+                    if envelopes is not None else
+                    measure_envelope(args.vehicle, wind_h, gust_m_s=gust, sensor_noise=noise,
+                                     cruise_speed_m_s=args.cruise_speed))
+        margin = args.margin + math.hypot(envelope.horizontal_m, envelope.vertical_m)
     if args.demand:
         demand = read_demand(args.demand)
     else:
@@ -158,8 +206,8 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
             except ValueError:
                 raise InputError(f"--vertiports {args.vertiports!r}: expected a number or a "
                                  ".csv file") from None
-            lattice = build_lattice(world, args.margin, args.resolution,
-                                    regulation=args.regulation)
+            # pads whose columns keep the margin planned at (the envelope's included)
+            lattice = build_lattice(world, margin, args.resolution, regulation=args.regulation)
             ports = place_vertiports(lattice, n_ports, args.seed, args.vertiport_spacing)
         demand = generate_demand(ports, args.flights, args.window, args.seed, args.arrivals,
                                  _priorities(args.priorities))
@@ -169,17 +217,19 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
                           margin_m=args.margin, max_delay_s=args.max_delay,
                           vehicle=args.vehicle, cruise_speed_m_s=args.cruise_speed,
                           resolution_m=args.resolution, regulation=args.regulation,
-                          tracking_allowance_m=args.allowance, strategy_options=opts)
+                          tracking_allowance_m=args.allowance, strategy_options=opts,
+                          envelope=envelope, epoch=args.epoch, georef=georef)
     metrics = dict(result.metrics)
     flight = None
     if args.fly:
         from ..traffic.fly import fly_traffic
 
-        flight = fly_traffic(result, args.vehicle, dt_s=args.dt, wind=args.wind)
+        flight = fly_traffic(result, args.vehicle, dt_s=args.dt, wind=tuple(wind), gust_m_s=gust,
+                             sensor_noise=noise, seed=args.fly_seed)
         metrics.update(flight.metrics())
         result.metrics.update(flight.metrics())
     if args.out is not None:
-        out = result.write(args.out)
+        out = result.write(args.out, flight)
         if demand.vertiports:
             _write_vertiports(demand.vertiports, out / "vertiports.csv")
     if args.png is not None:
@@ -193,8 +243,9 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
     else:
         print(format_metrics(metrics))
         if args.out:
+            flown = ", flown.csv" if flight is not None else ""
             print(f"wrote            {Path(args.out) / 'flights.csv'}, trajectories.csv, "
-                  "intents.json, metrics.json")
+                  f"intents.json, intents_local.json, metrics.json{flown}")
         if args.png:
             print(f"wrote            {args.png}")
     if args.view or args.html:
@@ -210,6 +261,20 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
         if args.view:
             ViewerServer(scene, port=args.port).serve_forever()
     return 0
+
+
+def _georef(text: str | None) -> Any:
+    """``--georef LAT,LON`` as the world frame's origin (None without it)."""
+    if text is None:
+        return None
+    from ..geometry.georef import Georef
+    from ._common import parse_numbers
+
+    lat, lon = parse_numbers(text, "--georef", "LAT,LON in WGS84 degrees", 2, limit=180.0)
+    try:
+        return Georef.centred(lat, lon)
+    except InputError as e:
+        raise InputError(f"--georef {shown(text)}: {e}") from None
 
 
 def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
@@ -241,6 +306,8 @@ def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
         raise InputError(f"--resolution {args.resolution:g}: expected 0 (automatic) or a "
                          f"number of m >= {MIN_RESOLUTION_M:g}")
     check_arg(args, "dt", MIN_DT_S, 1.0, unit="s")
+    check_arg(args, "gust", 0.0, 50.0, unit="m/s")
+    check_arg(args, "fly_seed", 0, 2**31 - 1, integer=True)
     check_arg(args, "speedup", 0.0, 1e6, lo_open=True)
     check_arg(args, "intents", 0, 1_000_000, integer=True)
     check_arg(args, "port", 0, 65535, integer=True)
@@ -303,8 +370,19 @@ def format_metrics(m: dict[str, Any]) -> str:
         f"throughput       {f(m['throughput_per_h'], ' flights/h', 0)}",
     ]
     if "intent_conflict_pairs" in m:
-        lines.append(f"intents          {m['intent_volumes']} volumes, "
-                     f"{m['intent_conflict_pairs']} intersecting pairs")
+        ip = m["intersecting_intent_pairs"]
+        lines.append(f"intents          {m['intent_volumes']} volumes, intersecting pairs: "
+                     f"{ip['equal_priority']} of equal priority, {ip['different_priority']} "
+                     f"of different; every trajectory inside its intent: "
+                     f"{'yes' if m['trajectories_inside_intents'] else 'NO'}; tightness max "
+                     f"{f(m['intent_tightness_max'], 'x', 2)}")
+    if "envelope" in m:
+        e = m["envelope"]
+        lines.append(f"robust           envelope {e['horizontal_m']:.2f} m / "
+                     f"{e['vertical_m']:.2f} m in {e['wind_m_s']:g} m/s wind: margin "
+                     f"{m['margin_m']:.2f} m, planned {m['planning_separation_m'][0]:.1f} m / "
+                     f"{m['planning_separation_m'][1]:.1f} m apart, pads held "
+                     f"{m['pad_dwell_s']:.1f} s, cruise {e['cruise_speed_m_s']:.2f} m/s")
     for reason, n in m.get("rejected_reasons", {}).items():
         lines.append(f"rejected         {n} x {reason}")
     if "flown_flights" in m:
@@ -312,8 +390,14 @@ def format_metrics(m: dict[str, Any]) -> str:
             f"flown            {m['flown_landed']}/{m['flown_flights']} landed in "
             f"{f(m['fly_wall_time_s'], ' s', 1)} wall",
             f"flown separation min {f(m['flown_min_separation_m'], ' m', 2)}, "
-            f"{m['flown_conflict_pairs']} pairs in LoS "
-            f"({m['flown_conflict_pairs_beyond_allowance']} beyond the tracking allowance)",
+            f"{m['flown_conflict_pairs']} pairs in LoS, {m['flown_los_events']} events",
+            f"flown clearance  min {f(m['flown_min_clearance_m'], ' m', 2)} (margin "
+            f"{m['flown_margin_m']:g} m kept: {'yes' if m['flown_margin_kept'] else 'NO'})",
+            f"conformance      min {f(100 * (m['conformance_min'] or 0), ' %', 2)}, "
+            f"{m['flights_nonconforming']} flights non-conforming (F3548: "
+            f"{m['f3548_thresholds']['min_conformance_percent']:g} %, at most "
+            f"{m['f3548_thresholds']['max_excursions_per_flight_hour']:g} excursions/h of "
+            f"{m['f3548_thresholds']['max_duration_per_excursion_s']:g} s)",
             f"deviation        max {f(m['deviation_max_h_m'], ' m', 2)} horizontal, "
             f"{f(m['deviation_max_v_m'], ' m', 2)} vertical",
         ]

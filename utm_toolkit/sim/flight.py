@@ -348,6 +348,48 @@ def _flown_clearance(world: Any, pos: np.ndarray) -> float:
     return best
 
 
+class NoisySensors:
+    """A controller that sees the state through noisy sensors: white Gaussian noise of
+    standard deviation ``position_m`` on the position and ``velocity_m_s`` on the velocity
+    (world frame) added at every control period, seeded; the rest of the state exact."""
+
+    def __init__(self, inner: Controller, position_m: float, velocity_m_s: float,
+                 seed: int = 0) -> None:
+        self.inner = inner
+        self.sigma = (float(position_m), float(velocity_m_s))
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.rng = np.random.default_rng(self.seed)
+
+    def update(self, t_s: float, state: np.ndarray, setpoint: Setpoint,
+               on_ground: bool) -> np.ndarray:
+        x = np.array(state, dtype=float)
+        x[0:3] += self.rng.normal(0.0, self.sigma[0], 3)
+        x[3:6] += self.rng.normal(0.0, self.sigma[1], 3)
+        return self.inner.update(t_s, x, setpoint, on_ground)  # type: ignore[no-any-return]
+
+
+def check_noise(noise: Sequence[float] | str | None) -> tuple[float, float]:
+    """``(position m, velocity m/s)`` sensor noise standard deviations, each finite in [0,
+    10], from two numbers or ``"P,V"``."""
+    if noise is None:
+        return (0.0, 0.0)
+    parts = noise.split(",") if isinstance(noise, str) else list(noise)
+    try:
+        p, v = (float(x) for x in parts)
+    except (TypeError, ValueError):
+        raise InputError(f"sensor noise {shown(noise)}: expected P,V (standard deviations of "
+                         "position in m and velocity in m/s)") from None
+    for what, x in (("position", p), ("velocity", v)):
+        if not math.isfinite(x) or not 0 <= x <= 10:
+            raise InputError(f"sensor noise {shown(noise)}: the {what} deviation must be a "
+                             "number in [0, 10]")
+    return p, v
+
+
 def check_flight_options(
     vehicle: str | VehicleParams,
     wind: Sequence[float] | str = (0.0, 0.0, 0.0),
@@ -380,8 +422,9 @@ def check_flight_options(
         )
     w_h = math.hypot(w_mean[0], w_mean[1]) + 2.0 * gust
     if w_h > 0.8 * veh.reachable_speed_m_s:
+        gusts = f" + 2 x {gust:g} m/s gusts = {w_h:.1f} m/s" if gust > 0 else ""
         raise SimulationError(
-            f"wind {math.hypot(w_mean[0], w_mean[1]):.1f} m/s (+ gusts) is beyond what "
+            f"wind {math.hypot(w_mean[0], w_mean[1]):.1f} m/s{gusts} is beyond what "
             f"{veh.name} can hold against: limit {0.8 * veh.reachable_speed_m_s:.1f} m/s "
             "(80% of its drag-limited top speed)"
         )
@@ -402,6 +445,7 @@ def fly(
     seed: int = 0,
     warn: bool = True,
     controller: Controller | ControllerFactory | None = None,
+    sensor_noise: Sequence[float] | str | None = None,
 ) -> FlightResult:
     """Fly ``route`` closed loop: take off, follow the waypoints, land at the goal.
 
@@ -430,6 +474,9 @@ def fly(
         ``"rk4"`` (fixed step, fast) or ``"cvodes"`` (adaptive BDF, slower, reference).
     warn
         Print a warning line on stderr when the flight leaves the margin.
+    sensor_noise
+        ``(position m, velocity m/s)``: standard deviations of the white noise the
+        controller sees on the state (:class:`NoisySensors`, seeded with ``seed``).
     controller
         The flight controller: a :class:`~utm_toolkit.control.base.Controller`, a factory
         ``(vehicle, dt_s) -> Controller`` (e.g. a controller class), or None for the
@@ -450,6 +497,10 @@ def fly(
     w_mean, gust, dt, cruise = check_flight_options(
         veh, wind, gust_m_s, cruise_speed_m_s, dt_s, integrator
     )
+    noise = check_noise(sensor_noise)
+    if noise != (0.0, 0.0):
+        inner = make_controller(CascadedPID if controller is None else controller, veh, dt)
+        controller = NoisySensors(inner, noise[0], noise[1], seed)
     if margin_m is None:
         margin = float(route.margin_m) if isinstance(route, PlanResult) else 0.0
     else:

@@ -342,52 +342,121 @@ def reference(t, lt0, lD, lv, la, lpo, lnp, pts, cum, l0, l1, ptr, out_p, out_v,
     return ptr
 
 
+@njit(cache=True, inline="always")
+def _mix(z):  # pragma: no cover - compiled
+    """splitmix64's finaliser (uint64 -> uint64)."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True)
+def normal(seed, d, k, c):  # pragma: no cover - compiled
+    """A standard normal number from the counter (seed, drone, step, component): the same
+    for the same counter whatever the threads, so a seeded flight repeats exactly."""
+    a = _mix(np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)
+             + np.uint64(d) * np.uint64(0xD1B54A32D192ED03)
+             + np.uint64(k) * np.uint64(0x8CB92BA72F3D8DD7) + np.uint64(c))
+    b = _mix(a + np.uint64(0x632BE59BD9B4E019))
+    u1 = (float(a >> np.uint64(11)) + 0.5) * 1.1102230246251565e-16  # 2**-53
+    u2 = float(b >> np.uint64(11)) * 1.1102230246251565e-16
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
 @njit(cache=True, parallel=True)
-def fly_chunk(active, k0, k1, t0, dt, nsub, mp, rxy, sg, cp, ainv, wind,
-              X, S, status, kstart, land_after, lptr,
+def fly_chunk(active, k0, k1, t0, dt, nsub, mp, rxy, sg, cp, ainv, wind, gust, phi, noise,
+              seed, G, X, S, status, kstart, land_after, lptr,
               dlo, dhi, lt0, lD, lv, la, lpo, lnp, pts, cum,
               roff, rt, rxyz, rptr, dep, arr,
-              dev_h, dev_v, dev_sq, dev_n, conf_n, bh, bv,
-              rec_every, recoff, reccap, rec_n, rec_t, rec_p, t_end):
+              dev_h, dev_v, dev_sq, dev_n,
+              tol, last_t, last_p, prev_t, prev_p, prev_v, amax, out_n, out_t, out_p,
+              t_end):  # pragma: no cover - compiled
     """Advance every drone of ``active`` over global steps ``k0..k1-1`` (time ``t0 + k dt``).
 
-    Per drone d: state ``X[d]`` (17,), controller state ``S[d]``, ``status[d]`` (0 waiting,
-    1 flying, 2 landed, 3 timeout, 4 diverged), its first step ``kstart[d]``, the reference
-    end ``land_after[d]`` (s), its legs ``dlo[d]..dhi[d]``, its 4D rows
-    ``roff[d]..roff[d+1]`` (deviation from the plan between ``dep[d]`` and ``arr[d]``).
-    Records the position every ``rec_every`` steps into ``rec_p`` (from ``recoff[d]``,
-    ``reccap[d]`` slots).
+    Per drone d: state ``X[d]`` (17,), controller state ``S[d]``, gust state ``G[d]`` (3,),
+    ``status[d]`` (0 waiting, 1 flying, 2 landed, 3 timeout, 4 diverged), its first step
+    ``kstart[d]``, the reference end ``land_after[d]`` (s), its legs ``dlo[d]..dhi[d]``, its
+    4D rows ``roff[d]..roff[d+1]`` (deviation from the plan between ``dep[d]`` and
+    ``arr[d]``). The wind is ``wind`` plus a first-order Gauss-Markov gust (``G``: factor
+    ``phi`` per step, stationary deviations ``gust`` (3,)); the controller sees the state
+    with white noise of deviations ``noise`` (position, velocity), both drawn from counters
+    of ``seed``.
+
+    Airborne states are recorded as rows where straight lines between rows stay within
+    ``tol`` m of every simulated state: a row is kept once ``2 a T^2 / 8`` would exceed
+    ``tol``, ``a`` the largest acceleration since the last row and ``T`` the time since it
+    (the chord error of a path bounded by ``a``; twice, for the finite differences); and at
+    the departure, the touchdown and every 2 s. Row ``q`` of the chunk for the ``q``-th
+    active drone goes to ``out_t[q, :out_n[q]]``, ``out_p[q, :out_n[q]]``.
     """
     for q in prange(active.shape[0]):
         d = active[q]
+        out_n[q] = 0
         u = np.empty(4)
         pr = np.empty(3)
         vr = np.empty(3)
         ar = np.empty(3)
         rk = np.empty((5, 17))
         ps = np.empty((6, 4))
+        w = np.empty(3)
+        xm = np.empty(17)
         x = X[d].copy()
         st = S[d]
+        g = G[d]
+        noisy = noise[0] > 0.0 or noise[1] > 0.0
+        gusty = gust[0] > 0.0 or gust[2] > 0.0
         for k in range(max(k0, kstart[d]), k1):
             if status[d] >= 2:
                 break
             status[d] = 1
             t = t0 + k * dt
             speed = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
-            if t >= land_after[d] and x[2] < 0.05 and speed < 0.2:
-                status[d] = 2
-                t_end[d] = t
-                break
-            if t > land_after[d] + 30.0:
-                status[d] = 3
-                t_end[d] = t
-                break
-            if (k - kstart[d]) % rec_every == 0 and rec_n[d] < reccap[d]:
-                j = recoff[d] + rec_n[d]
-                rec_t[j] = t
+            airborne = t >= dep[d]
+            done = t >= land_after[d] and x[2] < 0.05 and speed < 0.2
+            if airborne:
+                # the recorded rows: keep the previous state once the chord would stray
+                if math.isnan(last_t[d]):
+                    last_t[d] = t
+                    j = out_n[q]
+                    out_t[q, j] = t
+                    for c in range(3):
+                        out_p[q, j, c] = x[c]
+                        last_p[d, c] = x[c]
+                    out_n[q] += 1
+                    amax[d] = 0.0
+                else:
+                    acc = 0.0
+                    for c in range(3):
+                        dv = (x[3 + c] - prev_v[d, c]) / dt
+                        acc += dv * dv
+                    acc = math.sqrt(acc)
+                    a = max(amax[d], acc)
+                    T = t - last_t[d]
+                    if (2.0 * a * T * T / 8.0 > tol or T > 2.0) and prev_t[d] > last_t[d]:
+                        j = out_n[q]
+                        out_t[q, j] = prev_t[d]
+                        for c in range(3):
+                            out_p[q, j, c] = prev_p[d, c]
+                            last_p[d, c] = prev_p[d, c]
+                        out_n[q] += 1
+                        last_t[d] = prev_t[d]
+                        a = acc
+                    amax[d] = a
+                prev_t[d] = t
                 for c in range(3):
-                    rec_p[j, c] = x[c]
-                rec_n[d] += 1
+                    prev_p[d, c] = x[c]
+                    prev_v[d, c] = x[3 + c]
+            if done or t > land_after[d] + 30.0:
+                status[d] = 2 if done else 3
+                t_end[d] = t
+                if airborne and prev_t[d] > last_t[d]:
+                    j = out_n[q]
+                    out_t[q, j] = t
+                    for c in range(3):
+                        out_p[q, j, c] = x[c]
+                    out_n[q] += 1
+                    last_t[d] = t
+                break
             if dep[d] <= t <= arr[d]:
                 r = rptr[d]
                 while r < roff[d + 1] - 2 and rt[r + 1] <= t:
@@ -403,12 +472,26 @@ def fly_chunk(active, k0, k1, t0, dt, nsub, mp, rxy, sg, cp, ainv, wind,
                 dev_v[d] = max(dev_v[d], dzz)
                 dev_sq[d] += dh * dh + dzz * dzz
                 dev_n[d] += 1
-                if dh <= bh and dzz <= bv:
-                    conf_n[d] += 1
             lptr[d] = reference(t, lt0, lD, lv, la, lpo, lnp, pts, cum, dlo[d], dhi[d],
                                 lptr[d], pr, vr, ar)
-            pid_inplace(x, pr, vr, ar, st, not (x[2] < 0.01), cp, ainv, mp, dt, u, ps)
-            rk4_inplace(x, u, wind, mp, rxy, sg, dt, nsub, rk)
+            if noisy:
+                for c in range(17):
+                    xm[c] = x[c]
+                for c in range(3):
+                    xm[c] += noise[0] * normal(seed, d, k, c)
+                    xm[3 + c] += noise[1] * normal(seed, d, k, 3 + c)
+                pid_inplace(xm, pr, vr, ar, st, not (x[2] < 0.01), cp, ainv, mp, dt, u, ps)
+            else:
+                pid_inplace(x, pr, vr, ar, st, not (x[2] < 0.01), cp, ainv, mp, dt, u, ps)
+            if gusty:
+                s1 = math.sqrt(max(1.0 - phi * phi, 0.0))
+                for c in range(3):
+                    g[c] = phi * g[c] + gust[c] * s1 * normal(seed, d, k, 6 + c)
+                    w[c] = wind[c] + g[c]
+            else:
+                for c in range(3):
+                    w[c] = wind[c]
+            rk4_inplace(x, u, w, mp, rxy, sg, dt, nsub, rk)
             ok = True
             for c in range(17):
                 if not math.isfinite(x[c]):

@@ -35,6 +35,11 @@ FLIGHT_COLUMNS = ("flight_id", "start_x", "start_y", "goal_x", "goal_y", "priori
 TRAJECTORY_COLUMNS = ("flight_id", "t", "x", "y", "z")
 #: Clearance round-off allowed when certifying a trajectory against its margin (m).
 CLEARANCE_TOL_M = 1e-7
+#: Robust planning holds a pad after a landing for the envelope's landing delay times this
+#: plus :data:`PAD_DWELL_EXTRA_S` (its quantile comes from a few dozen landings: the tail of
+#: a day's thousands is longer).
+PAD_DWELL_FACTOR = 1.5
+PAD_DWELL_EXTRA_S = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +64,8 @@ class FlightOutcome:
     how: str = ""
     #: exact minimum excess (m) over the obstacles' margins (>= 0 when accepted)
     min_excess_m: float | None = None
+    #: its operational intent's volumes (built by the strategy when it deconflicts them)
+    volumes: tuple[Any, ...] = field(default=(), repr=False)
 
     @property
     def accepted(self) -> bool:
@@ -123,12 +130,29 @@ class TrafficContext:
                  max_delay_s: float, speeds: Speeds, resolution_m: float = 0.0,
                  route_levels: Sequence[int] | None = None,
                  linearisation_m: float = LINEARISATION_M, regulation: Any = None,
-                 cache_dir: str = "") -> None:
+                 cache_dir: str = "", tracking_allowance_m: tuple[float, float] = (0.0, 0.0),
+                 pad_dwell_s: float = 0.0) -> None:
+        from .intents import GROW, chunks
         from .lattice import build_lattice, traffic_model
         from .routes import RouteFinder
 
         self.world = world
         self.h_m, self.v_m = h_m, v_m
+        #: how far (m) a flown drone may stray from its trajectory, horizontally, vertically
+        self.allowance = (float(tracking_allowance_m[0]), float(tracking_allowance_m[1]))
+        #: intent buffers: half the separation plus the allowance
+        self.buffer_h = h_m / 2.0 + self.allowance[0]
+        self.buffer_v = v_m / 2.0 + self.allowance[1]
+        #: the longest travel (m) of one piece of an intent, horizontally and vertically
+        self.chunk_h, self.chunk_v = chunks(self.buffer_h, self.buffer_v)
+        #: the separation trajectories are planned at: disjoint intents (each outline
+        #: circumscribes its buffer, each piece spans at most ``chunk_h`` of travel), so
+        #: flown drones within their allowance keep (H, V); vertically disjoint buffers
+        #: (pieces at one level have no vertical extent; climbing ones are refitted)
+        self.plan_h = 2.0 * GROW * self.buffer_h + 2.0 * self.chunk_h
+        self.plan_v = 2.0 * self.buffer_v
+        #: after landing a drone holds its pad this long (s) in reservations and intents
+        self.pad_dwell_s = float(pad_dwell_s)
         self.model = traffic_model(world, margin_m, regulation)
         self.margin_m = self.model.margin_m
         self.max_delay_s = max_delay_s
@@ -163,7 +187,7 @@ class TrafficContext:
             t0 = time.perf_counter()
             c = self._corridors[key] = build_corridor(
                 self.finder, self.speeds, req.start, req.goal, self.route_levels,
-                self.linearisation_m)
+                self.linearisation_m, self.pad_dwell_s)
             self.route_s += time.perf_counter() - t0
         return c
 
@@ -187,6 +211,21 @@ class TrafficContext:
         return ("no route keeps the margin between start and goal on the searched levels "
                 f"({', '.join(f'{lv[L]:g}' for L in self.route_levels)} m)")
 
+    # ------------------------------------------------------------------ intents
+    def reserved_rows(self, plan: TimedPlan) -> tuple[np.ndarray, np.ndarray]:
+        """The rows a flight occupies: its trajectory and its pad dwell after landing."""
+        from .intents import with_dwell
+
+        t, p = plan.rows(self.linearisation_m)
+        return with_dwell(t, p, self.pad_dwell_s)
+
+    def volumes(self, flight_id: str, plan: TimedPlan) -> list[Any]:
+        """The operational intent of a plan (:func:`.intents.flight_volumes`)."""
+        from .intents import flight_volumes
+
+        return flight_volumes(flight_id, *self.reserved_rows(plan), self.buffer_h,
+                              self.buffer_v)
+
     # ------------------------------------------------------------------ decisions
     def reject(self, req: FlightRequest, reason: str, solo: tuple[float, int, int] | None,
                t0: float, corr: Corridor | None = None) -> FlightOutcome:
@@ -199,8 +238,10 @@ class TrafficContext:
                              planning_ms=(time.perf_counter() - t0) * 1e3)
 
     def accept(self, req: FlightRequest, corr: Corridor, plan: TimedPlan,
-               solo: tuple[float, int, int], t0: float, how: str = "direct") -> FlightOutcome:
-        """Certify ``plan`` (margin by exact clearance, inside the world) and accept it."""
+               solo: tuple[float, int, int], t0: float, how: str = "direct",
+               volumes: Sequence[Any] = ()) -> FlightOutcome:
+        """Certify ``plan`` (margin by exact clearance, inside the world) and accept it
+        (with its intent's ``volumes`` when the strategy built them)."""
         t, p = plan.rows(self.linearisation_m)
         clearance = self.certify(plan)
         solo_len = corr.direct_plan(solo[1], solo[2], 0.0).length_m
@@ -219,7 +260,7 @@ class TrafficContext:
                                  solo_length_m=solo_len, planning_ms=ms)
         return FlightOutcome(req, "accepted", "", plan, t, p, solo[0], solo_len,
                              None if math.isinf(clearance) else clearance, ms, how,
-                             None if math.isinf(excess) else excess)
+                             None if math.isinf(excess) else excess, tuple(volumes))
 
     def _legs(self, plan: TimedPlan) -> list[tuple[float, float]]:
         """``(min excess, min clearance)`` (m) of each leg of ``plan``, exact against the
@@ -270,7 +311,13 @@ class TrafficResult:
     metrics: dict[str, Any]
     world: Any = field(repr=False, default=None)
     levels: tuple[float, ...] = ()
-    tracking_allowance_m: tuple[float, float] = (2.0, 1.0)
+    tracking_allowance_m: tuple[float, float] = (0.0, 0.0)
+    pad_dwell_s: float = 0.0
+    epoch: Any = None  # RFC3339 text or datetime of the traffic's time 0 (None: default)
+    georef: Any = field(repr=False, default=None)  # the world's, or the one given
+    #: the margin flown trajectories must keep (``margin_m`` less what an envelope added)
+    flown_margin_m: float = 0.0
+    regulation: Any = field(repr=False, default=None)  # the clearance model's profile
     _intents: list[Any] = field(default_factory=list, repr=False)
 
     @property
@@ -292,21 +339,26 @@ class TrafficResult:
         raise KeyError(flight_id)
 
     def intents(self) -> IntentSet:
-        """The accepted flights' operational intents (built once)."""
+        """The accepted flights' operational intents (built once; the strategy's own volumes
+        where it built them)."""
         if not self._intents:
             from .intents import build_intents
 
-            self._intents.append(build_intents(self))
+            have = {f.request.flight_id: f.volumes for f in self.accepted if f.volumes}
+            self._intents.append(build_intents(self, self.epoch, self.georef, have))
         return self._intents[0]  # type: ignore[no-any-return]
 
-    def write(self, out_dir: str | Path) -> Path:
-        """Write ``flights.csv``, ``trajectories.csv``, ``intents.json`` and
-        ``metrics.json`` into ``out_dir`` (created)."""
+    def write(self, out_dir: str | Path, flight: Any = None) -> Path:
+        """Write ``flights.csv``, ``trajectories.csv``, ``intents.json``,
+        ``intents_local.json`` and ``metrics.json`` into ``out_dir`` (created); with the
+        ``flight`` (:class:`~.fly.TrafficFlight`) also ``flown.csv`` and its columns."""
         # each file through a temporary name: a full disk leaves no truncated file
         out = check_output_dir(out_dir, "--out")
-        write_flights_csv(self, out / "flights.csv")
+        write_flights_csv(self, out / "flights.csv", flight)
         write_trajectories_csv(self, out / "trajectories.csv")
-        self.intents().write(out / "intents.json")
+        self.intents().write(out)
+        if flight is not None:
+            flight.write_csv(out / "flown.csv")
         atomic_write(out / "metrics.json", json.dumps(_jsonable(self.metrics), indent=1,
                                                       allow_nan=False), "metrics.json")
         return out
@@ -318,20 +370,37 @@ def _fmt(v: float | None) -> str:
     return f"{float(v):.6f}".rstrip("0").rstrip(".")
 
 
-def write_flights_csv(result: TrafficResult, path: str | Path) -> Path:
-    """One row per flight (the contract's columns, then ``reason`` and details)."""
+#: The columns a flown traffic adds to ``flights.csv``.
+FLOWN_COLUMNS = ("flown_status", "conformance", "excursions_per_h", "longest_excursion_s",
+                 "conforming", "flown_min_clearance_m", "landing_delay_s",
+                 "deviation_max_h_m", "deviation_max_v_m")
+
+
+def write_flights_csv(result: TrafficResult, path: str | Path, flight: Any = None) -> Path:
+    """One row per flight (the contract's columns, then ``reason`` and details; with the
+    ``flight``, its conformance and flown columns)."""
     p = Path(path)
+    flown = set(flight.flight_ids) if flight is not None else set()
     with atomic_open(p, "flights CSV") as fh:
         w = csv.writer(fh)
-        w.writerow(FLIGHT_COLUMNS)
+        w.writerow(FLIGHT_COLUMNS + (FLOWN_COLUMNS if flight is not None else ()))
         for f in result.flights:
             r = f.request
-            w.writerow([r.flight_id, _fmt(r.start[0]), _fmt(r.start[1]), _fmt(r.goal[0]),
-                        _fmt(r.goal[1]), r.priority, _fmt(r.requested_departure_s),
-                        _fmt(f.departure_s), _fmt(f.arrival_s), _fmt(f.delay_s),
-                        _fmt(f.length_m), f.status, f.reason, _fmt(f.ground_delay_s),
-                        _fmt(f.hover_s), _fmt(f.extra_m),
-                        " ".join(f"{z:g}" for z in f.levels_m), _fmt(f.min_clearance_m)])
+            row = [r.flight_id, _fmt(r.start[0]), _fmt(r.start[1]), _fmt(r.goal[0]),
+                   _fmt(r.goal[1]), r.priority, _fmt(r.requested_departure_s),
+                   _fmt(f.departure_s), _fmt(f.arrival_s), _fmt(f.delay_s),
+                   _fmt(f.length_m), f.status, f.reason, _fmt(f.ground_delay_s),
+                   _fmt(f.hover_s), _fmt(f.extra_m),
+                   " ".join(f"{z:g}" for z in f.levels_m), _fmt(f.min_clearance_m)]
+            if flight is not None:
+                if r.flight_id in flown:
+                    c = flight.columns(r.flight_id)
+                    row += [c["flown_status"]] + [
+                        (str(c[k]).lower() if isinstance(c[k], bool) else _fmt(c[k]))
+                        for k in FLOWN_COLUMNS[1:]]
+                else:
+                    row += [""] * len(FLOWN_COLUMNS)
+            w.writerow(row)
     return p
 
 
@@ -413,12 +482,16 @@ def plan_traffic(
     resolution_m: float = 0.0,
     route_levels: Sequence[int] | None = None,
     linearisation_m: float = LINEARISATION_M,
-    tracking_allowance_m: tuple[float, float] = (2.0, 1.0),
+    tracking_allowance_m: tuple[float, float] = (0.0, 0.0),
     strategy_options: Mapping[str, Any] | None = None,
     baseline: bool = True,
     intents: bool = True,
     regulation: Any = None,
     cache_dir: str = "",
+    envelope: Any = None,
+    pad_dwell_s: float | None = None,
+    epoch: Any = None,
+    georef: Any = None,
 ) -> TrafficResult:
     """Plan many flights with one strategy.
 
@@ -454,7 +527,23 @@ def plan_traffic(
     linearisation_m
         How far (m) a 4D trajectory chord may stray from the follower's reference.
     tracking_allowance_m
-        Horizontal and vertical tracking error (m) the operational intents allow for.
+        Horizontal and vertical tracking error (m) the operational intents allow for beyond
+        half the separation; trajectories are planned that much further apart.
+    envelope
+        A measured tracking envelope (:class:`utm_toolkit.sim.envelope.TrackingEnvelope`,
+        ``utm vehicle envelope``) of the vehicle in the wind it will fly: its horizontal and
+        vertical errors are added to the allowance and their 3D sum to the building margin,
+        and its landing delay holds the pads; the cruise is the envelope's unless given
+        (robust planning: what is flown keeps what was promised).
+    pad_dwell_s
+        How long (s) a landed drone holds its pad (default: the envelope's landing delay,
+        else 0).
+    epoch
+        RFC3339 time of the traffic's second 0 (default 2026-01-01T00:00:00Z): the intents'
+        times.
+    georef
+        A :class:`~utm_toolkit.geometry.georef.Georef` for the intents' WGS84 volumes of a
+        world without one (default the world's).
     strategy_options
         Keyword options of the strategy.
     baseline
@@ -493,6 +582,21 @@ def plan_traffic(
     if any(not math.isfinite(a) or a < 0 for a in allow):
         raise InputError(f"tracking allowance {tracking_allowance_m!r} must be two numbers of "
                          "metres >= 0")
+    dwell = 0.0
+    if envelope is not None:
+        allow = (allow[0] + envelope.horizontal_m, allow[1] + envelope.vertical_m)
+        m += math.hypot(envelope.horizontal_m, envelope.vertical_m)
+        dwell = PAD_DWELL_FACTOR * envelope.landing_delay_s + PAD_DWELL_EXTRA_S
+        if cruise_speed_m_s is None:  # the speed the envelope was measured at
+            cruise_speed_m_s = envelope.cruise_speed_m_s
+    if pad_dwell_s is not None:
+        dwell = float(pad_dwell_s)
+        if not math.isfinite(dwell) or not 0 <= dwell <= 3600:
+            raise InputError(f"pad dwell {pad_dwell_s!r} must be a number of seconds in "
+                             "[0, 3600]")
+    from .intents import parse_epoch
+
+    epoch_t = parse_epoch(epoch)
     strat = make_strategy(strategy, **dict(strategy_options or {}))
     if isinstance(world, str):
         from ..geometry.loaders import load_world
@@ -503,7 +607,8 @@ def plan_traffic(
     speeds = Speeds.of_vehicle(vehicle, cruise_speed_m_s)
     ctx = TrafficContext(world, h_m=H, v_m=V, margin_m=m, max_delay_s=md_s, speeds=speeds,
                          resolution_m=resolution_m, route_levels=route_levels,
-                         linearisation_m=lin, regulation=regulation, cache_dir=cache_dir)
+                         linearisation_m=lin, regulation=regulation, cache_dir=cache_dir,
+                         tracking_allowance_m=allow, pad_dwell_s=dwell)
     t_plan = time.perf_counter()
     outcomes = strat.plan(ctx, list(dem.flights))
     plan_s = time.perf_counter() - t_plan
@@ -527,17 +632,48 @@ def plan_traffic(
                 solo_rows[o.request.flight_id] = plan.rows(lin)
         unmanaged = detect_conflicts(Trajectories.from_rows(solo_rows), H, V)
     metrics = _metrics(strategy, outcomes, report, unmanaged, ctx, plan_s, detect_s,
-                       time.perf_counter() - t_start, strat, allow, world, dem)
+                       time.perf_counter() - t_start, strat, allow, world, dem, margin_m)
+    if envelope is not None:
+        metrics["envelope"] = envelope.to_json()
     result = TrafficResult(strategy, H, V, m, tuple(outcomes), report, unmanaged, metrics,
-                           world, ctx.lattice.levels, (float(allow[0]), float(allow[1])))
+                           world, ctx.lattice.levels, (float(allow[0]), float(allow[1])),
+                           dwell, epoch_t, georef if georef is not None else
+                           getattr(world, "georef", None), float(margin_m),
+                           ctx.model.profile)
     if intents:
-        t_int = time.perf_counter()
-        iset = result.intents()
-        metrics["intent_volumes"] = len(iset.volumes)
-        metrics["intent_conflict_pairs"] = len(iset.conflicts())
-        metrics["intent_buffers_m"] = [iset.buffer_h_m, iset.buffer_v_m]
-        metrics["intents_s"] = time.perf_counter() - t_int
+        metrics.update(intent_metrics(result))
     return result
+
+
+def intent_metrics(result: TrafficResult) -> dict[str, Any]:
+    """The intents' metrics: volumes, intersecting pairs (equal and different priority),
+    whether every trajectory is inside its intent, and their tightness."""
+    from .intents import contains, intent_rows, tightness
+
+    t0 = time.perf_counter()
+    iset = result.intents()
+    pairs = iset.conflicts()
+    inside = True
+    tight: list[float] = []
+    for f in result.accepted:
+        vols = iset.flights[f.request.flight_id]
+        t, p = intent_rows(f, result)
+        # every row and the midpoint of every piece (the trajectory is linear between rows)
+        tm = np.concatenate([t, 0.5 * (t[1:] + t[:-1])])
+        pm = np.vstack([p, 0.5 * (p[1:] + p[:-1])])
+        inside &= bool(contains(vols, tm, pm).all())
+        tight.append(tightness(vols, t, p, iset.buffer_h_m, iset.buffer_v_m))
+    return {
+        "intent_volumes": len(iset.volumes),
+        "intent_conflict_pairs": len(pairs["equal"]) + len(pairs["different"]),
+        "intersecting_intent_pairs": {"equal_priority": len(pairs["equal"]),
+                                      "different_priority": len(pairs["different"])},
+        "trajectories_inside_intents": inside,
+        "intent_tightness_max": max(tight) if tight else None,
+        "intent_tightness_mean": float(np.mean(tight)) if tight else None,
+        "intent_buffers_m": [iset.buffer_h_m, iset.buffer_v_m],
+        "intents_s": time.perf_counter() - t0,
+    }
 
 
 def _pair(v: Any, what: str) -> tuple[float, float]:
@@ -553,7 +689,7 @@ def _pair(v: Any, what: str) -> tuple[float, float]:
 def _metrics(strategy: str, outcomes: Sequence[FlightOutcome], report: ConflictReport,
              unmanaged: ConflictReport | None, ctx: TrafficContext, plan_s: float,
              detect_s: float, total_s: float, strat: Any, allow: tuple[float, float],
-             world: Any, dem: Demand) -> dict[str, Any]:
+             world: Any, dem: Demand, margin_requested: float) -> dict[str, Any]:
     acc = [o for o in outcomes if o.accepted]
     rej = [o for o in outcomes if not o.accepted]
     reasons: dict[str, int] = {}
@@ -576,6 +712,7 @@ def _metrics(strategy: str, outcomes: Sequence[FlightOutcome], report: ConflictR
         "separation_h_m": ctx.h_m,
         "separation_v_m": ctx.v_m,
         "margin_m": ctx.margin_m,
+        "margin_requested_m": float(margin_requested),
         "regulation": ctx.model.regulation,
         "margin_max_m": ctx.model.max_margin_m,
         "min_excess_m": min((o.min_excess_m for o in acc
@@ -587,7 +724,8 @@ def _metrics(strategy: str, outcomes: Sequence[FlightOutcome], report: ConflictR
         "ground_delay_mean_s": _stats([o.ground_delay_s for o in acc])["mean"],
         "hover_mean_s": _stats([o.hover_s for o in acc])["mean"],
         "flights_with_hover": sum(1 for o in acc if o.hover_s > 1e-6),
-        "flights_searched": sum(1 for o in acc if o.how == "search"),
+        "flights_searched": sum(1 for o in acc if o.how in ("search", "refit")),
+        "flights_refit_for_intents": sum(1 for o in acc if o.how == "refit"),
         "extra_distance_mean_m": extra["mean"], "extra_distance_p95_m": extra["p95"],
         "extra_distance_max_m": extra["max"],
         "planning_time_s": plan_s,
@@ -602,6 +740,8 @@ def _metrics(strategy: str, outcomes: Sequence[FlightOutcome], report: ConflictR
         "cell_m": ctx.lattice.resolution,
         "linearisation_m": ctx.linearisation_m,
         "tracking_allowance_m": list(allow),
+        "planning_separation_m": [ctx.plan_h, ctx.plan_v],
+        "pad_dwell_s": ctx.pad_dwell_s,
         "demand": dict(dem.params) if dem.params else {"source": dem.source},
     }
     if unmanaged is not None:

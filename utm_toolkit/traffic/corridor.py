@@ -69,6 +69,8 @@ class Corridor:
     takeoff_ok: np.ndarray  # [L] bool
     landing_ok: np.ndarray  # [L] bool
     linearisation_m: float = LINEARISATION_M
+    #: after landing, the pad stays taken this long (s): the landing's pieces include it
+    dwell_s: float = 0.0
     _legs: dict[tuple, Leg] = field(default_factory=dict, repr=False)
 
     # ------------------------------------------------------------------ moves
@@ -106,8 +108,23 @@ class Corridor:
         return self.vertical(c, self.lattice.levels[L0], self.lattice.levels[L1])
 
     def pieces(self, leg: Leg) -> tuple:
-        """The leg's 4D pieces relative to its start (see :func:`pieces_of_leg`)."""
-        return pieces_of_leg(leg, self.linearisation_m)
+        """The leg's 4D pieces relative to its start (see :func:`pieces_of_leg`); a landing
+        also holds the pad for :attr:`dwell_s` after touchdown (a piece at rest)."""
+        P0, U, s0, s1 = pieces_of_leg(leg, self.linearisation_m)
+        if self.dwell_s > 0 and leg.vertical and leg.points[-1, 2] <= 1e-9 < leg.points[0, 2]:
+            # cached on the leg, like its own pieces
+            cache: dict[tuple[float, float], tuple] = leg.__dict__.setdefault("_dwell", {})
+            key = (self.linearisation_m, self.dwell_s)
+            hit = cache.get(key)
+            if hit is None:
+                end = float(s1[-1])
+                hit = cache[key] = (
+                    np.ascontiguousarray(np.vstack([P0, leg.points[-1:]])),
+                    np.ascontiguousarray(np.vstack([U, np.zeros((1, 3))])),
+                    np.ascontiguousarray(np.append(s0, end)),
+                    np.ascontiguousarray(np.append(s1, end + self.dwell_s)))
+            return hit
+        return P0, U, s0, s1
 
     # ------------------------------------------------------------------ plans
     def direct_plan(self, r: int, L: int, departure_s: float) -> TimedPlan:
@@ -139,7 +156,8 @@ class Corridor:
 
 def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, float],
                    goal: tuple[float, float], route_levels: tuple[int, ...],
-                   linearisation_m: float = LINEARISATION_M) -> Corridor:
+                   linearisation_m: float = LINEARISATION_M, dwell_s: float = 0.0
+                   ) -> Corridor:
     """Routes between two ground points found on ``route_levels`` (duplicates of an earlier
     route dropped), with every leg's validity on every level."""
     lat = finder.lat
@@ -169,7 +187,8 @@ def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, floa
         corners = np.vstack([legs2d[0][0][0]] + [leg[0][-1] for leg in legs2d])
         options.append(RouteOption(int(Lr), legs2d, valid, corners,
                                    _changes(lat, corners)))
-    return Corridor(lat, speeds, start, goal, options, takeoff_ok, landing_ok, linearisation_m)
+    return Corridor(lat, speeds, start, goal, options, takeoff_ok, landing_ok, linearisation_m,
+                    dwell_s)
 
 
 def _legs_valid(finder: RouteFinder, legs2d: list[tuple[np.ndarray, np.ndarray, float, float,

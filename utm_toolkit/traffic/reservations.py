@@ -41,6 +41,17 @@ class Reservations:
         self.h_search = self.H + SEARCH_GROW_M
         self.v_search = self.V - TOL_M
 
+    def widened(self, h_m: float, v_m: float) -> Reservations:
+        """The same reservations asked about a larger separation ``(h_m, v_m)`` (a view:
+        use it before the next :meth:`add`)."""
+        import copy
+
+        out = copy.copy(self)
+        out.H, out.V = float(h_m), float(v_m)
+        out.h_search = out.H + SEARCH_GROW_M
+        out.v_search = out.V - TOL_M
+        return out
+
     def _grow(self, need: int) -> None:
         cap = len(self.T0)
         while cap < need:

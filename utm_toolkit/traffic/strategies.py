@@ -140,13 +140,20 @@ class DeconflictStrategy(BaseStrategy):
 
     def plan(self, ctx: TrafficContext, requests: Sequence[FlightRequest]
              ) -> list[FlightOutcome]:
+        from .intents import IntentIndex
         from .reservations import Reservations
-        from .sipp import Actions, plan_sipp
+        from .sipp import Actions
 
         cfg = self.config
         actions = Actions(cfg["ground_delay"], cfg["hover"], cfg["level_choice"],
                           cfg["level_change"], cfg["detour"])
-        res = Reservations(ctx.h_m, ctx.v_m)
+        res = Reservations(ctx.plan_h, ctx.plan_v)
+        # trajectories planned this far apart have disjoint intents horizontally; only a
+        # climbing or descending piece (vertical extent up to chunk_v) may overlap another
+        # vertically: refit those further apart, which excludes it
+        bh, bv = ctx.buffer_h, ctx.buffer_v
+        refits = ((ctx.plan_h, ctx.plan_v + 2 * ctx.chunk_v),)
+        intents = IntentIndex(max(4.0 * bh, 20.0), max(2.0 * bv, 10.0))
         out = []
         for k, req in enumerate(priority_order(requests)):
             t0 = time.perf_counter()
@@ -154,42 +161,67 @@ class DeconflictStrategy(BaseStrategy):
             if solo is None:
                 out.append(ctx.reject(req, ctx.no_route_reason(req, corr), None, t0))
                 continue
-            dur, r, L = solo
-            req_t = req.requested_departure_s
-            plan = corr.direct_plan(r, L, req_t)
-            t, p = plan.rows(ctx.linearisation_m)
-            how = "direct"
-            if res.conflicts(t, p) >= 0:
-                plan_or_none, stats = plan_sipp(
-                    corr, res, req_t, req_t + ctx.max_delay_s, req_t + dur + ctx.max_delay_s,
-                    (r, L), actions, cfg["max_expansions"])
-                if plan_or_none is None:
-                    why = (f"search limit of {cfg['max_expansions']} states reached"
-                           if stats.limit_hit else
-                           f"no conflict-free trajectory within the maximum delay of "
-                           f"{ctx.max_delay_s:g} s")
-                    out.append(ctx.reject(req, why, solo, t0))
-                    continue
-                plan = plan_or_none
-                how = "search"
-                if plan.hover_s > 1e-6 and actions.ground_delay:
-                    # the same moves without hovering, departing later: same arrival, less
-                    # time in the air, if it is also free
-                    alt = _no_hover(plan)
-                    if alt.departure_s <= req_t + ctx.max_delay_s:
-                        ta, pa = alt.rows(ctx.linearisation_m)
-                        if res.conflicts(ta, pa) < 0:
-                            plan = alt
-                t, p = plan.rows(ctx.linearisation_m)
-                if res.conflicts(t, p) >= 0:
-                    out.append(ctx.reject(req, "the searched trajectory failed the exact "
-                                          "separation check", solo, t0))
-                    continue
-            outcome = ctx.accept(req, corr, plan, solo, t0, how=how)
+            found = self._fit(ctx, res, corr, req, solo, actions)
+            if isinstance(found, str):
+                out.append(ctx.reject(req, found, solo, t0))
+                continue
+            plan, how = found
+            vols = ctx.volumes(req.flight_id, plan)
+            hit = intents.first_hit(vols, min_priority=req.priority)
+            for sep in refits:
+                if hit is None:
+                    break
+                # an intent piece overlaps though the trajectories keep the planning
+                # separation: fit again further apart
+                again = self._fit(ctx, res.widened(*sep), corr, req, solo, actions)
+                if isinstance(again, str):
+                    break
+                plan, how = again[0], "refit"
+                vols = ctx.volumes(req.flight_id, plan)
+                hit = intents.first_hit(vols, min_priority=req.priority)
+            if hit is not None:
+                out.append(ctx.reject(req, "its operational intent intersects an accepted "
+                                      "one of equal or higher priority, and no trajectory "
+                                      "further apart fits within the maximum delay", solo, t0))
+                continue
+            outcome = ctx.accept(req, corr, plan, solo, t0, how=how, volumes=vols)
             if outcome.status == "accepted":
-                res.add(outcome.t, outcome.xyz, k)
+                res.add(*ctx.reserved_rows(plan), k)
+                intents.add(vols, req.priority)
             out.append(outcome)
         return out
+
+    def _fit(self, ctx: TrafficContext, res: Any, corr: Any, req: FlightRequest,
+             solo: tuple[float, Any, int], actions: Any) -> tuple[Any, str] | str:
+        """The earliest conflict-free plan against ``res`` and how it was found (``direct``:
+        the solo trajectory on time), or why there is none."""
+        from .sipp import plan_sipp
+
+        cfg = self.config
+        dur, r, L = solo
+        req_t = req.requested_departure_s
+        plan = corr.direct_plan(r, L, req_t)
+        if res.conflicts(*ctx.reserved_rows(plan)) < 0:
+            return plan, "direct"
+        found, stats = plan_sipp(corr, res, req_t, req_t + ctx.max_delay_s,
+                                 req_t + dur + ctx.max_delay_s, (r, L), actions,
+                                 cfg["max_expansions"])
+        if found is None:
+            return (f"search limit of {cfg['max_expansions']} states reached"
+                    if stats.limit_hit else
+                    f"no conflict-free trajectory within the maximum delay of "
+                    f"{ctx.max_delay_s:g} s")
+        plan = found
+        if plan.hover_s > 1e-6 and actions.ground_delay:
+            # the same moves without hovering, departing later: same arrival, less time in
+            # the air, if it is also free
+            alt = _no_hover(plan)
+            if alt.departure_s <= req_t + ctx.max_delay_s and \
+                    res.conflicts(*ctx.reserved_rows(alt)) < 0:
+                plan = alt
+        if res.conflicts(*ctx.reserved_rows(plan)) >= 0:
+            return "the searched trajectory failed the exact separation check"
+        return plan, "search"
 
 
 def _no_hover(plan: Any) -> Any:
