@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
@@ -169,7 +170,7 @@ def test_bad_flight_inputs_exit_2_with_one_line(extra, match, capsys) -> None:  
 
 def test_an_envelope_file_with_negative_errors_is_one_line(tmp_path, capsys,
                                                            envelope_file) -> None:  # type: ignore[no-untyped-def]
-    doc = json.loads(open(envelope_file).read())
+    doc = json.loads(Path(envelope_file).read_text())
     doc["classes"][0]["horizontal_m"] = -1.0
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(doc))
