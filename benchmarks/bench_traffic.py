@@ -1,4 +1,5 @@
-"""Traffic at scale (issue 13 targets), measured in one run.
+"""Traffic at scale (issue 13 targets) and F3548 traffic (issue 21 targets), measured in one
+run.
 
 Scenario: ``city:1:2000`` (5046 buildings, 2 m lattice, 7 levels 55-115 m), 80 vertiports
 placed on free ground (seed 0), 1000 flights departing uniformly over a 15-minute window
@@ -14,6 +15,14 @@ placed on free ground (seed 0), 1000 flights departing uniformly over a 15-minut
   all-pairs closed form on the same trajectories.
 
 Full mode also repeats ``deconflict`` with 40 vertiports (twice the pad load).
+
+Issue 21 (F3548): on the ``deconflict`` plan, equal-priority intersecting intent pairs
+(target 0), every trajectory inside its intent, tightness (target <= 3x), every volume parsed
+with ``uas_standards``' Volume4D (the world given ``--georef``), planning time against the
+figure measured at c3f8fb0 on this machine (30.8 s; target <= 2x). Then the same demand
+planned robustly with the measured envelope in a 5 m/s wind and flown in it (gusts and
+sensor noise): flown losses of separation (target 0), the margin kept, every flight landed,
+conformance >= 95 % for every flight.
 """
 
 from __future__ import annotations
@@ -24,6 +33,9 @@ import numpy as np
 
 CITY = "city:1:2000"
 SEP = (30.0, 10.0)
+#: deconflict planning time of this bench's 1000 flights at c3f8fb0, before issue 21 (s,
+#: this machine, measured alone): the reference of "at most 2x today's"
+PLANNING_BEFORE_S = 30.8
 
 
 def _demand(lat, n_flights: int, n_ports: int):  # type: ignore[no-untyped-def]
@@ -128,6 +140,7 @@ def run(quick: bool = False) -> str:
         f"intents: {m['intent_volumes']} volumes, {m['intent_conflict_pairs']} intersecting "
         f"pairs (buffers {m['intent_buffers_m'][0]:g} m / {m['intent_buffers_m'][1]:g} m)",
     ]
+    lines += _f3548(world, dec, demand, quick)
     # ---------------------------------------------------------------- flying
     t0 = time.perf_counter()
     flown = fly_traffic(dec)
@@ -140,10 +153,10 @@ def run(quick: bool = False) -> str:
         f"{flown.drone_steps / 1e6:.1f} M drone-steps (dt {flown.dt_s:g} s) in "
         f"{flown.wall_time_s:.1f} s integration ({rate / 1e6:.2f} M drone-steps/s), "
         f"{fly_total_s:.1f} s in all (with the flown separation check)",
-        f"       flown min separation {fm['flown_min_separation_m']:.2f} m, "
-        f"{fm['flown_conflict_pairs']} pairs within (H, V) (adjacent levels crossing with "
-        f"tracking error), {fm['flown_conflict_pairs_beyond_allowance']} beyond the allowance; "
-        f"deviation max {fm['deviation_max_h_m']:.2f} m h / {fm['deviation_max_v_m']:.2f} m v",
+        f"       (no wind; a plan without an envelope: no allowance, no pad dwell) flown min "
+        f"separation {fm['flown_min_separation_m']:.2f} m, "
+        f"{fm['flown_conflict_pairs']} pairs within (H, V); deviation max "
+        f"{fm['deviation_max_h_m']:.2f} m h / {fm['deviation_max_v_m']:.2f} m v",
     ]
     # peer 1: sim.fly, one drone at a time (3 flights), in drone-steps per second
     sample = dec.accepted[:3]
@@ -197,6 +210,96 @@ def run(quick: bool = False) -> str:
                      f"accepted, {dm['conflict_pairs']} LoS pairs, {dm['planning_time_s']:.1f}"
                      f" s planning)")
     return "\n".join(lines)
+
+
+def _f3548(world, dec, demand, quick: bool) -> list[str]:  # type: ignore[no-untyped-def]
+    """Issue 21's targets on the deconflict plan, then robust in wind, flown."""
+    import dataclasses
+
+    from implicitdict import ImplicitDict
+    from uas_standards.astm.f3548.v21.api import Volume4D
+
+    from utm_toolkit.geometry.georef import Georef
+    from utm_toolkit.sim.envelope import measure_envelope
+    from utm_toolkit.traffic.core import plan_traffic
+    from utm_toolkit.traffic.demand import generate_demand, place_vertiports
+    from utm_toolkit.traffic.fly import fly_traffic
+    from utm_toolkit.traffic.lattice import build_lattice
+
+    def flag(ok: bool) -> str:
+        return "PASS" if ok else "FAIL"
+
+    m = dec.metrics
+    ip = m["intersecting_intent_pairs"]
+    iset = dataclasses.replace(dec.intents(), georef=Georef.centred(60.17, 24.94))
+    doc = iset.to_json()
+    t0 = time.perf_counter()
+    parsed = total = 0
+    for e in doc["intents"]:
+        for v in e["volumes"]:
+            total += 1
+            ImplicitDict.parse(v, Volume4D)
+            parsed += 1
+    parse_s = time.perf_counter() - t0
+    n = m["flights_requested"]
+    ref = PLANNING_BEFORE_S * n / 1000.0
+    out = [
+        "",
+        f"issue 21, deconflict on intents ({n} flights):",
+        f"target 0 equal-priority intersecting intent pairs: {ip['equal_priority']} "
+        f"({ip['different_priority']} of different priority) {flag(ip['equal_priority'] == 0)}",
+        f"target every trajectory inside its intent: {m['trajectories_inside_intents']} "
+        f"{flag(bool(m['trajectories_inside_intents']))}",
+        f"target tightness <= 3x: max {m['intent_tightness_max']:.2f}x, mean "
+        f"{m['intent_tightness_mean']:.2f}x {flag(m['intent_tightness_max'] <= 3.0)}",
+        f"target every volume parses as uas_standards Volume4D: {parsed}/{total} in "
+        f"{parse_s:.1f} s {flag(parsed == total)}",
+        f"target planning <= 2x the {ref:.1f} s measured at c3f8fb0: "
+        f"{m['planning_time_s']:.1f} s ({m['planning_time_s'] / ref:.2f}x) "
+        f"{flag(m['planning_time_s'] <= 2 * ref)}; {m['flights_accepted']}/{n} accepted, "
+        f"{m['flights_refit_for_intents']} refitted for their intents, mean delay "
+        f"{m['delay_mean_s']:.1f} s",
+    ]
+    # robust in wind, flown
+    wind = 5.0
+    t0 = time.perf_counter()
+    env = measure_envelope("ardrone2", wind)
+    env_s = time.perf_counter() - t0
+    margin = 2.0 + float(np.hypot(env.horizontal_m, env.vertical_m))
+    ports = place_vertiports(build_lattice(world, margin), 80, seed=0)
+    robust_demand = generate_demand(ports, len(demand), 900.0, seed=0)
+    rob = plan_traffic(world, robust_demand, "deconflict", SEP, margin_m=2.0,
+                       max_delay_s=600.0, envelope=env)
+    rm = rob.metrics
+    t0 = time.perf_counter()
+    flown = fly_traffic(rob, wind=(wind, 0.0, 0.0), gust_m_s=env.gust_m_s,
+                        sensor_noise=(env.noise_m, env.noise_m_s), seed=1)
+    fly_s = time.perf_counter() - t0
+    fm = flown.metrics()
+    out += [
+        "",
+        f"issue 21, robust in a {wind:g} m/s wind (envelope {env.horizontal_m:.2f} m h / "
+        f"{env.vertical_m:.2f} m v, landing delay {env.landing_delay_s:.2f} s at "
+        f"{env.cruise_speed_m_s:.2f} m/s, measured or cached in {env_s:.1f} s): margin "
+        f"{rm['margin_m']:.2f} m, planned {rm['planning_separation_m'][0]:.1f} m / "
+        f"{rm['planning_separation_m'][1]:.1f} m apart, pads held {rm['pad_dwell_s']:.1f} s; "
+        f"{rm['flights_accepted']}/{rm['flights_requested']} accepted in "
+        f"{rm['planning_time_s']:.1f} s, mean delay {rm['delay_mean_s']:.1f} s; flown in "
+        f"{fly_s:.1f} s",
+        f"target 0 flown losses of separation: {fm['flown_los_events']} events "
+        f"({fm['flown_conflict_pairs']} pairs; min {fm['flown_min_separation_m']:.2f} m) "
+        f"{flag(fm['flown_los_events'] == 0)}",
+        f"target every flown trajectory keeps the 2 m margin: min clearance "
+        f"{fm['flown_min_clearance_m']:.2f} m {flag(fm['flown_margin_kept'])}",
+        f"target every flight lands: {fm['flown_landed']}/{fm['flown_flights']} "
+        f"{flag(fm['flown_landed'] == fm['flown_flights'])}",
+        f"target conformance >= 95 % for every flight: min "
+        f"{100 * fm['conformance_min']:.2f} %, {fm['flights_nonconforming']} non-conforming "
+        f"by F3548's thresholds {flag(fm['conformance_min'] >= 0.95)}",
+    ]
+    if quick:
+        out.append(f"(quick: {n} flights)")
+    return out
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -51,6 +51,27 @@ def test_scene_tree_and_one_clock(unmanaged) -> None:  # type: ignore[no-untyped
     np.testing.assert_allclose([k[1] for k in keys], f.xyz, atol=1e-9)
 
 
+def test_a_drone_outside_its_intent_turns_red(world) -> None:  # type: ignore[no-untyped-def]
+    """A flown drone gets a red marker shown exactly over its excursions."""
+    from utm_toolkit.traffic.demand import Demand, FlightRequest
+    from utm_toolkit.traffic.fly import fly_traffic
+
+    d = Demand((FlightRequest("one", (-100.0, -100.0), (100.0, 100.0), 0.0),))
+    res = plan_traffic(world, d, "none", (2.0, 1.0))
+    flown = fly_traffic(res, wind=(-3.5, -3.5, 0.0), gust_m_s=1.0, seed=3)
+    spans = flown.excursion_spans["one"]
+    assert spans
+    scene = traffic_scene(res, flown)
+    assert "/traffic/drones/one/outside" in scene.paths
+    a = next(a for a in _animation(scene) if a["path"].endswith("drones/one/outside"))
+    scale = next(tr for tr in a["clip"]["tracks"] if tr["name"] == ".scale")
+    shown = [k["time"] for k in scale["keys"] if k["value"][0] == 1.0]
+    a0, b0 = spans[0]
+    assert min(shown) == pytest.approx(a0, abs=1e-6)
+    # hidden before the first excursion
+    assert all(k["value"][0] == 0.0 for k in scale["keys"] if k["time"] < a0 - 1e-3)
+
+
 def test_figure(unmanaged, tmp_path) -> None:  # type: ignore[no-untyped-def]
     p = save_traffic_figure(unmanaged, tmp_path / "fig.png")
     from matplotlib.image import imread

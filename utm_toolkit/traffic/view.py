@@ -2,7 +2,8 @@
 
 :func:`traffic_scene` extends the world's scene (:func:`utm_toolkit.viz.build_scene`) with
 every accepted flight as an animated marker (keyframes at its 4D trajectory rows, or at the
-flown tracks after :func:`.fly.fly_traffic`; hidden before take-off and after landing), the
+flown tracks after :func:`.fly.fly_traffic`; hidden before take-off and after landing), a
+flown drone coloured red while it is outside its operational intent (its excursions), the
 losses of separation as red markers while they last, and optionally some flights'
 intents as translucent volumes visible during their time windows. The animation runs
 ``speedup`` times faster than real time. :func:`save_traffic_figure` plots losses of
@@ -11,6 +12,7 @@ separation and delays over time.
 Scene tree additions::
 
     /traffic/drones/<flight_id>      animated marker, coloured by priority class
+    /traffic/drones/<flight_id>/outside  red over the marker while outside its intent
     /traffic/conflicts/<k>           a loss-of-separation event, shown while it lasts
     /traffic/intents/<flight_id>/<k> a Volume4D prism, shown over its time window
 """
@@ -140,6 +142,18 @@ def traffic_scene(result: Any, flight: Any = None, *, intents: int | Sequence[st
             cl.set_property(float(tk), "position", "vector3", [float(v) for v in pk])
         visibility(path, float(t[0]), float(t[-1]))
         t_all.append(float(t[-1]))
+        spans = flight.excursion_spans.get(fid, []) if flight is not None else []
+        if spans:
+            out = f"{path}/outside"
+            c.send(SetObject(g.Sphere(1.3 * mk), g.MeshLambertMaterial(color=0xE02020),
+                             c.path(out)))
+            c.paths.append(out)
+            ocl = clip(out)
+            ocl.set_property(0.0, "scale", "vector3", [0.0, 0.0, 0.0])
+            for a, b in spans:
+                b = max(b, a + 0.5)  # a single sample outside still shows
+                for tk, sc in ((a - 1e-3, 0.0), (a, 1.0), (b, 1.0), (b + 1e-3, 0.0)):
+                    ocl.set_property(float(max(tk, 0.0)), "scale", "vector3", [sc, sc, sc])
     if conflicts:
         byid = {f.request.flight_id: f for f in result.accepted}
         k = 0
