@@ -257,8 +257,7 @@ def _f3548(world, dec, demand, quick: bool) -> list[str]:  # type: ignore[no-unt
         f"target planning <= 2x the {ref:.1f} s measured at c3f8fb0: "
         f"{m['planning_time_s']:.1f} s ({m['planning_time_s'] / ref:.2f}x) "
         f"{flag(m['planning_time_s'] <= 2 * ref)}; {m['flights_accepted']}/{n} accepted, "
-        f"{m['flights_refit_for_intents']} refitted for their intents, mean delay "
-        f"{m['delay_mean_s']:.1f} s",
+        f"mean delay {m['delay_mean_s']:.1f} s",
     ]
     # robust in wind, flown
     wind = 5.0

@@ -128,10 +128,8 @@ def test_deconflicted_intents_are_disjoint_and_contain_their_trajectories(manage
     assert m["intersecting_intent_pairs"] == {"equal_priority": 0, "different_priority": 0}
     assert _brute(list(managed.intents().volumes)) == set()
     assert m["trajectories_inside_intents"] is True and m["intent_tightness_max"] <= 3.0
-    # planned far enough apart for the buffers: 2 x the circumscribed 15 m plus two pieces'
-    # travel (a third of the buffer each), 2 x 5 m
-    assert m["planning_separation_m"][0] == pytest.approx(30.0 / math.cos(math.pi / 12) + 10)
-    assert m["planning_separation_m"][1] == 10.0
+    # what disjoint intents keep between the trajectories: twice the buffers
+    assert m["planning_separation_m"] == [30.0, 10.0]
 
 
 def test_allowance_widens_buffers_and_planning_separation(world) -> None:  # type: ignore[no-untyped-def]
@@ -145,7 +143,7 @@ def test_allowance_widens_buffers_and_planning_separation(world) -> None:  # typ
     from utm_toolkit.traffic.separation import detect_conflicts
 
     assert detect_conflicts(res.trajectories(), 34.0, 11.0).conflict_pairs == 0
-    assert m["planning_separation_m"][0] > 34.0
+    assert m["planning_separation_m"] == [34.0, 11.0]
     # the pad dwell: no take-off from a pad within 3 s of a landing on it
     ends = {}
     for f in res.accepted:

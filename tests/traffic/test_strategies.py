@@ -1,5 +1,5 @@
 """Strategies behind one interface: the entry-point group, in-process registration of a new
-strategy, options; the search kernel's departure intervals against sampling."""
+strategy, options."""
 
 from __future__ import annotations
 
@@ -11,8 +11,6 @@ import pytest
 
 from utm_toolkit.errors import InputError
 from utm_toolkit.traffic import strategies
-from utm_toolkit.traffic._sep_kernels import los_interval
-from utm_toolkit.traffic._sipp_kernels import bad_tau
 from utm_toolkit.traffic.core import plan_traffic
 
 from .brute import brute_conflicts
@@ -84,37 +82,3 @@ def test_a_builtin_is_never_overridden_silently() -> None:
     finally:
         strategies.unregister("deconflict")  # the built-in comes back
     assert strategies.available()["deconflict"].cls is strategies.DeconflictStrategy
-
-
-def test_search_intervals_contain_every_sampled_conflict() -> None:
-    """bad_tau's exact interval (convex projection) against dense sampling of departures,
-    each checked with the detector's own closed form."""
-    rng = np.random.default_rng(3)
-    found = 0
-    for trial in range(600):
-        kind = trial % 4
-        P0 = rng.uniform(-50, 50, 3)
-        U = (rng.uniform(-5, 5, 3) if kind != 1 else np.array([0, 0, rng.uniform(-2, 2)]))
-        s0 = rng.uniform(0, 10)
-        s1 = s0 + (rng.uniform(0.5, 20) if kind != 3 else 0.0)
-        if kind == 3:
-            U = np.zeros(3)  # a drone at rest: the node's unsafe times
-        Q0 = rng.uniform(-50, 50, 3)
-        r0 = rng.uniform(-20, 40)
-        r1 = r0 + rng.uniform(0, 30)
-        W = rng.uniform(-5, 5, 3) if kind != 2 else np.array([0, 0, rng.uniform(-2, 2)])
-        Q1 = Q0 + W * (r1 - r0)
-        ok, lo, hi = bad_tau(P0, U, s0, s1, Q0, Q1, r0, r1, 30.0, 10.0)
-        taus = np.linspace(r0 - s1 - 5, r1 - s0 + 5, 2001)
-        step = taus[1] - taus[0]
-        bad = [tau for tau in taus
-               if los_interval(P0, P0 + U * (s1 - s0), tau + s0, tau + s1, Q0, Q1, r0, r1,
-                               30.0, 10.0)[0]]
-        if bad:
-            found += 1
-            assert ok
-            assert lo <= min(bad) + 1e-9 and hi >= max(bad) - 1e-9  # never misses one
-            assert min(bad) - lo <= 4 * step and hi - max(bad) <= 4 * step  # and is tight
-        elif ok:
-            assert hi - lo <= 4 * step  # at most a sliver the sampling stepped over
-    assert found > 50

@@ -6,11 +6,10 @@ Pipeline
    over a window (uniform or Poisson), origin-destination by vertiport weight, priority
    classes; or a demand CSV.
 2. **Corridors** (:mod:`.corridor`, :mod:`.routes`, :mod:`.lattice`): for each
-   origin-destination pair, solo routes found by a weighted 2D A* (with ALT landmarks on
-   obstacle-dense levels) plus string pulling on a few flight levels of the grid planners'
-   restricted lattice (the only module touching
-   planner internals is :mod:`.lattice`). A low level's route follows the streets and is
-   usually valid on every level above; a high level's route is direct but only valid high.
+   origin-destination pair, solo routes found by a weighted 2D jump-point search plus
+   string pulling on a few flight levels of the grid planners' restricted lattice. A low
+   level's route follows the streets and is usually valid on every level above; a high
+   level's route is direct but only valid high.
    Every leg's validity on every level, the pads' columns and the level changes at each leg
    end come from the lattice.
 3. **4D trajectories** (:mod:`.profile`): the follower's legs (split at corners of 10 deg or
@@ -20,10 +19,12 @@ Pipeline
    exactly the timing ``utm simulate`` would fly. Rows sit on the profile; acceleration
    phases are split so chords stay within ``linearisation_m`` (0.25 m) of it.
 4. **Strategies** (:mod:`.strategies`, entry-point group ``utm_toolkit.traffic_strategies``):
-   ``none`` (solo route on time), ``layers`` (level by heading), ``deconflict``.
-5. **Detection** (:mod:`.separation`): exact loss of separation on the piecewise-linear
-   trajectories with a space-time hash index; intents' 4D volume intersection
-   (:mod:`.intents`).
+   ``none`` (solo route on time), ``layers`` (level by heading), ``deconflict`` (new
+   operational intents fitted around the accepted ones, :mod:`.reservations`).
+5. **Intents and detection** (:mod:`.pieces`, :mod:`.intents`, :mod:`.separation`): each
+   accepted flight's operational intent as pieces (track segment, altitude range, time
+   span) and F3548 ``Volume4D``; their 4D intersection; exact loss of separation on the
+   piecewise-linear trajectories with a space-time hash index.
 6. **Flying** (:mod:`.fly`): all accepted flights closed loop in one vectorised (numba)
    integration of the quadrotor model and cascaded PID of ``dynamics/quad.py`` and
    ``control/pid.py``, over all airborne drones at each control step.

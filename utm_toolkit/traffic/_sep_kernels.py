@@ -247,29 +247,3 @@ def detect_pairs(P0, P1, T0, T1, flight, lo, hi, head, nxt, ent_piece, cell, zce
                 rhi[m] = th
                 m += 1
     return ra[:m], rb[:m], rlo[:m], rhi[:m], best
-
-
-@njit(cache=True)
-def check_against(P0, P1, T0, T1, lo, hi, RP0, RP1, RT0, RT1, head, nxt, ent_piece, cell,
-                  zcell, tcell, mask, stamp, run0, H, V):
-    """Whether any of the pieces ``P0..T1`` (one candidate flight) loses separation with a
-    reserved piece (``RP0..RT1``, found through the index). Returns the index of the first
-    conflicting candidate piece and the reserved piece, or (-1, -1)."""
-    buf = np.empty(1024, np.int64)
-    run = run0
-    for i in range(P0.shape[0]):
-        c = index_query(head, nxt, ent_piece, lo[i], hi[i], cell, zcell, tcell, mask, stamp,
-                        run, buf)
-        run += 1
-        while c < 0:
-            buf = np.empty(2 * (-c), np.int64)
-            c = index_query(head, nxt, ent_piece, lo[i], hi[i], cell, zcell, tcell, mask,
-                            stamp, run, buf)
-            run += 1
-        for q in range(c):
-            j = buf[q]
-            hit, _, _ = los_interval(P0[i], P1[i], T0[i], T1[i], RP0[j], RP1[j], RT0[j],
-                                     RT1[j], H, V)
-            if hit:
-                return i, j, run
-    return -1, -1, run

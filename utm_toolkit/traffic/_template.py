@@ -2,9 +2,10 @@
 
 Flights are taken in priority then first-come order. Each flies its solo route (or, with
 ``any_level``, any route and level its corridor flies directly) and departs at the first
-time, from its requested one in steps of ``step_s``, at which its trajectory keeps the
-separation from every flight accepted before it. A flight that finds no such time within
-the maximum delay is rejected with the reason; nothing is forced. Simpler than
+time, from its requested one in steps of ``step_s``, at which its operational intent
+meets no intent accepted before it (so the trajectories keep the separation). A flight
+that finds no such time within the maximum delay is rejected with the reason; nothing is
+forced. Simpler than
 ``deconflict`` (no hover, no level change, no detour search), and a fair baseline of what
 waiting on the ground alone achieves.
 
@@ -31,6 +32,7 @@ from typing import ClassVar
 
 from utm_toolkit.traffic.core import FlightOutcome, TrafficContext
 from utm_toolkit.traffic.demand import FlightRequest
+from utm_toolkit.traffic.pieces import shifted
 from utm_toolkit.traffic.reservations import Reservations
 from utm_toolkit.traffic.strategies import BaseStrategy, StrategyOption, priority_order
 
@@ -59,9 +61,10 @@ class GroundDelayStrategy(BaseStrategy):
     def plan(self, ctx: TrafficContext, requests: Sequence[FlightRequest]
              ) -> list[FlightOutcome]:
         step = float(self.config["step_s"])
-        # The accepted flights' 4D pieces, indexed in space and time; `conflicts` is the
-        # exact separation check (H, V of the context).
-        reserved = Reservations(ctx.h_m, ctx.v_m)
+        # The accepted flights' operational intents, indexed in space and time;
+        # `conflicts` is the exact check that a new intent meets none of them (disjoint
+        # intents keep the separation H, V of the context).
+        reserved = Reservations(ctx.shape)
         out: list[FlightOutcome] = []
         for k, req in enumerate(priority_order(requests)):
             t0 = time.perf_counter()  # accept/reject record the planning time from here
@@ -71,15 +74,15 @@ class GroundDelayStrategy(BaseStrategy):
                 continue
             # (duration s, route, level) choices, fastest first; the solo one is the first
             choices = corr.direct_choices() if self.config["any_level"] else [solo]
-            # each choice's rows once: a later departure only shifts their times
-            rows = [corr.direct_plan(r, L, req.requested_departure_s).rows(
-                ctx.linearisation_m) for _, r, L in choices]
+            # each choice's intent once: a later departure only shifts its times
+            intents = [ctx.pieces(corr.direct_plan(r, L, req.requested_departure_s))
+                       for _, r, L in choices]
             found = None
             n_slots = int(ctx.max_delay_s // step) + 1  # never beyond the maximum delay
             for slot in range(n_slots):
                 wait = slot * step
-                for (_, r, L), (t, p) in zip(choices, rows, strict=True):
-                    if reserved.conflicts(t + wait, p) < 0:
+                for (_, r, L), pieces in zip(choices, intents, strict=True):
+                    if reserved.conflicts(shifted(pieces, wait)) < 0:
                         found = corr.direct_plan(r, L, req.requested_departure_s + wait)
                         break
                 if found is not None:
@@ -91,8 +94,9 @@ class GroundDelayStrategy(BaseStrategy):
                 continue
             # accept() certifies the trajectory (exact clearance to every building, inside
             # the world) and may still reject it; reserve only what was accepted
-            outcome = ctx.accept(req, corr, found, solo, t0)
+            pieces = ctx.pieces(found)
+            outcome = ctx.accept(req, corr, found, solo, t0, pieces=pieces)
             if outcome.accepted:
-                reserved.add(outcome.t, outcome.xyz, k)
+                reserved.add(pieces, k)
             out.append(outcome)
         return out

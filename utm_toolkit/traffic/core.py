@@ -4,6 +4,7 @@ out; the result files of ``utm traffic --out``."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -64,8 +65,8 @@ class FlightOutcome:
     how: str = ""
     #: exact minimum excess (m) over the obstacles' margins (>= 0 when accepted)
     min_excess_m: float | None = None
-    #: its operational intent's volumes (built by the strategy when it deconflicts them)
-    volumes: tuple[Any, ...] = field(default=(), repr=False)
+    #: its operational intent as pieces (:mod:`.pieces`, absolute times); None until made
+    pieces: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def accepted(self) -> bool:
@@ -132,8 +133,8 @@ class TrafficContext:
                  linearisation_m: float = LINEARISATION_M, regulation: Any = None,
                  cache_dir: str = "", tracking_allowance_m: tuple[float, float] = (0.0, 0.0),
                  pad_dwell_s: float = 0.0) -> None:
-        from .intents import GROW, chunks
         from .lattice import build_lattice, traffic_model
+        from .pieces import IntentShape
         from .routes import RouteFinder
 
         self.world = world
@@ -143,13 +144,12 @@ class TrafficContext:
         #: intent buffers: half the separation plus the allowance
         self.buffer_h = h_m / 2.0 + self.allowance[0]
         self.buffer_v = v_m / 2.0 + self.allowance[1]
-        #: the longest travel (m) of one piece of an intent, horizontally and vertically
-        self.chunk_h, self.chunk_v = chunks(self.buffer_h, self.buffer_v)
-        #: the separation trajectories are planned at: disjoint intents (each outline
-        #: circumscribes its buffer, each piece spans at most ``chunk_h`` of travel), so
-        #: flown drones within their allowance keep (H, V); vertically disjoint buffers
-        #: (pieces at one level have no vertical extent; climbing ones are refitted)
-        self.plan_h = 2.0 * GROW * self.buffer_h + 2.0 * self.chunk_h
+        #: the intents' buffers and piece sizes (:mod:`.pieces`)
+        self.shape = IntentShape(self.buffer_h, self.buffer_v)
+        #: what disjoint intents keep between planned trajectories at every instant (m):
+        #: 2 b_h horizontally or 2 b_v vertically, so flown drones within their allowance
+        #: keep (H, V)
+        self.plan_h = 2.0 * self.buffer_h
         self.plan_v = 2.0 * self.buffer_v
         #: after landing a drone holds its pad this long (s) in reservations and intents
         self.pad_dwell_s = float(pad_dwell_s)
@@ -187,7 +187,7 @@ class TrafficContext:
             t0 = time.perf_counter()
             c = self._corridors[key] = build_corridor(
                 self.finder, self.speeds, req.start, req.goal, self.route_levels,
-                self.linearisation_m, self.pad_dwell_s)
+                self.linearisation_m, self.pad_dwell_s, self.shape)
             self.route_s += time.perf_counter() - t0
         return c
 
@@ -212,19 +212,12 @@ class TrafficContext:
                 f"({', '.join(f'{lv[L]:g}' for L in self.route_levels)} m)")
 
     # ------------------------------------------------------------------ intents
-    def reserved_rows(self, plan: TimedPlan) -> tuple[np.ndarray, np.ndarray]:
-        """The rows a flight occupies: its trajectory and its pad dwell after landing."""
-        from .intents import with_dwell
+    def pieces(self, plan: TimedPlan) -> np.ndarray:
+        """The operational intent of a plan as pieces (:func:`.pieces.plan_pieces`): its
+        moves, its hovers and its pad dwell after landing."""
+        from .pieces import plan_pieces
 
-        t, p = plan.rows(self.linearisation_m)
-        return with_dwell(t, p, self.pad_dwell_s)
-
-    def volumes(self, flight_id: str, plan: TimedPlan) -> list[Any]:
-        """The operational intent of a plan (:func:`.intents.flight_volumes`)."""
-        from .intents import flight_volumes
-
-        return flight_volumes(flight_id, *self.reserved_rows(plan), self.buffer_h,
-                              self.buffer_v)
+        return plan_pieces(plan, self.linearisation_m, self.shape, self.pad_dwell_s)
 
     # ------------------------------------------------------------------ decisions
     def reject(self, req: FlightRequest, reason: str, solo: tuple[float, int, int] | None,
@@ -239,9 +232,9 @@ class TrafficContext:
 
     def accept(self, req: FlightRequest, corr: Corridor, plan: TimedPlan,
                solo: tuple[float, int, int], t0: float, how: str = "direct",
-               volumes: Sequence[Any] = ()) -> FlightOutcome:
+               pieces: np.ndarray | None = None) -> FlightOutcome:
         """Certify ``plan`` (margin by exact clearance, inside the world) and accept it
-        (with its intent's ``volumes`` when the strategy built them)."""
+        (with its intent's ``pieces`` when the strategy made them)."""
         t, p = plan.rows(self.linearisation_m)
         clearance = self.certify(plan)
         solo_len = corr.direct_plan(solo[1], solo[2], 0.0).length_m
@@ -260,7 +253,7 @@ class TrafficContext:
                                  solo_length_m=solo_len, planning_ms=ms)
         return FlightOutcome(req, "accepted", "", plan, t, p, solo[0], solo_len,
                              None if math.isinf(clearance) else clearance, ms, how,
-                             None if math.isinf(excess) else excess, tuple(volumes))
+                             None if math.isinf(excess) else excess, pieces)
 
     def _legs(self, plan: TimedPlan) -> list[tuple[float, float]]:
         """``(min excess, min clearance)`` (m) of each leg of ``plan``, exact against the
@@ -344,8 +337,7 @@ class TrafficResult:
         if not self._intents:
             from .intents import build_intents
 
-            have = {f.request.flight_id: f.volumes for f in self.accepted if f.volumes}
-            self._intents.append(build_intents(self, self.epoch, self.georef, have))
+            self._intents.append(build_intents(self, self.epoch, self.georef))
         return self._intents[0]  # type: ignore[no-any-return]
 
     def write(self, out_dir: str | Path, flight: Any = None) -> Path:
@@ -617,6 +609,9 @@ def plan_traffic(
     if len(outcomes) != len(dem.flights):
         raise InputError(f"strategy {strategy!r} returned {len(outcomes)} outcomes for "
                          f"{len(dem.flights)} flights")
+    # every accepted flight's intent, where its strategy did not make it
+    outcomes = [o if not o.accepted or o.pieces is not None or o.plan is None
+                else dataclasses.replace(o, pieces=ctx.pieces(o.plan)) for o in outcomes]
     acc = [o for o in outcomes if o.accepted]
     t_det = time.perf_counter()
     report = detect_conflicts(Trajectories.from_rows(
@@ -648,7 +643,7 @@ def plan_traffic(
 def intent_metrics(result: TrafficResult) -> dict[str, Any]:
     """The intents' metrics: volumes, intersecting pairs (equal and different priority),
     whether every trajectory is inside its intent, and their tightness."""
-    from .intents import contains, intent_rows, tightness
+    from .intents import intent_rows
 
     t0 = time.perf_counter()
     iset = result.intents()
@@ -656,15 +651,15 @@ def intent_metrics(result: TrafficResult) -> dict[str, Any]:
     inside = True
     tight: list[float] = []
     for f in result.accepted:
-        vols = iset.flights[f.request.flight_id]
+        fid = f.request.flight_id
         t, p = intent_rows(f, result)
         # every row and the midpoint of every piece (the trajectory is linear between rows)
         tm = np.concatenate([t, 0.5 * (t[1:] + t[:-1])])
         pm = np.vstack([p, 0.5 * (p[1:] + p[:-1])])
-        inside &= bool(contains(vols, tm, pm).all())
-        tight.append(tightness(vols, t, p, iset.buffer_h_m, iset.buffer_v_m))
+        inside &= bool(iset.contains(fid, tm, pm).all())
+        tight.append(iset.tightness(fid, t, p))
     return {
-        "intent_volumes": len(iset.volumes),
+        "intent_volumes": len(iset),
         "intent_conflict_pairs": len(pairs["equal"]) + len(pairs["different"]),
         "intersecting_intent_pairs": {"equal_priority": len(pairs["equal"]),
                                       "different_priority": len(pairs["different"])},
@@ -724,8 +719,7 @@ def _metrics(strategy: str, outcomes: Sequence[FlightOutcome], report: ConflictR
         "ground_delay_mean_s": _stats([o.ground_delay_s for o in acc])["mean"],
         "hover_mean_s": _stats([o.hover_s for o in acc])["mean"],
         "flights_with_hover": sum(1 for o in acc if o.hover_s > 1e-6),
-        "flights_searched": sum(1 for o in acc if o.how in ("search", "refit")),
-        "flights_refit_for_intents": sum(1 for o in acc if o.how == "refit"),
+        "flights_searched": sum(1 for o in acc if o.how == "search"),
         "extra_distance_mean_m": extra["mean"], "extra_distance_p95_m": extra["p95"],
         "extra_distance_max_m": extra["max"],
         "planning_time_s": plan_s,

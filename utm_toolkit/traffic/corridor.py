@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .profile import LINEARISATION_M, Leg, Speeds, TimedPlan, legs_of, pieces_of_leg, single_leg
+from .pieces import IntentShape, leg_pieces, rest_pieces
+from .profile import LINEARISATION_M, Leg, Speeds, TimedPlan, legs_of, single_leg
 from .routes import RouteFinder
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -71,6 +72,8 @@ class Corridor:
     linearisation_m: float = LINEARISATION_M
     #: after landing, the pad stays taken this long (s): the landing's pieces include it
     dwell_s: float = 0.0
+    #: the intents' buffers and piece sizes
+    shape: IntentShape = field(default_factory=lambda: IntentShape(15.0, 5.0))
     _legs: dict[tuple, Leg] = field(default_factory=dict, repr=False)
 
     # ------------------------------------------------------------------ moves
@@ -83,7 +86,7 @@ class Corridor:
                 xy, cum, v, a, dur = self.options[r].legs2d[k]
                 pts = np.column_stack([xy, np.zeros(len(xy))])
                 proto = self._legs[("h", r, k)] = Leg(pts, cum, v, a, dur)
-                pieces_of_leg(proto, self.linearisation_m)  # computed once, translated
+                leg_pieces(proto, self.linearisation_m, self.shape)  # once, translated
             leg = self._legs[key] = proto.translated((0.0, 0.0, self.lattice.levels[L]))
         return leg
 
@@ -93,7 +96,7 @@ class Corridor:
         leg = self._legs.get(key)
         if leg is None:
             proto = _vertical_proto(self.speeds, float(z0), float(z1))
-            pieces_of_leg(proto, self.linearisation_m)
+            leg_pieces(proto, self.linearisation_m, self.shape)
             leg = self._legs[key] = proto.translated((xy[0], xy[1], 0.0))
         return leg
 
@@ -107,24 +110,19 @@ class Corridor:
         c = self.options[r].corners[k]
         return self.vertical(c, self.lattice.levels[L0], self.lattice.levels[L1])
 
-    def pieces(self, leg: Leg) -> tuple:
-        """The leg's 4D pieces relative to its start (see :func:`pieces_of_leg`); a landing
-        also holds the pad for :attr:`dwell_s` after touchdown (a piece at rest)."""
-        P0, U, s0, s1 = pieces_of_leg(leg, self.linearisation_m)
+    def pieces(self, leg: Leg) -> np.ndarray:
+        """The move's intent pieces relative to its start (:func:`.pieces.leg_pieces`); a
+        landing also holds the pad for :attr:`dwell_s` after touchdown (at rest)."""
+        P = leg_pieces(leg, self.linearisation_m, self.shape)
         if self.dwell_s > 0 and leg.vertical and leg.points[-1, 2] <= 1e-9 < leg.points[0, 2]:
-            # cached on the leg, like its own pieces
-            cache: dict[tuple[float, float], tuple] = leg.__dict__.setdefault("_dwell", {})
-            key = (self.linearisation_m, self.dwell_s)
+            cache: dict[tuple, np.ndarray] = leg.__dict__.setdefault("_dwell", {})
+            key = (self.linearisation_m, self.dwell_s) + self.shape.key
             hit = cache.get(key)
             if hit is None:
-                end = float(s1[-1])
-                hit = cache[key] = (
-                    np.ascontiguousarray(np.vstack([P0, leg.points[-1:]])),
-                    np.ascontiguousarray(np.vstack([U, np.zeros((1, 3))])),
-                    np.ascontiguousarray(np.append(s0, end)),
-                    np.ascontiguousarray(np.append(s1, end + self.dwell_s)))
+                hit = cache[key] = np.concatenate([P, rest_pieces(
+                    leg.points[-1], leg.duration, leg.duration + self.dwell_s, self.shape)])
             return hit
-        return P0, U, s0, s1
+        return P
 
     # ------------------------------------------------------------------ plans
     def direct_plan(self, r: int, L: int, departure_s: float) -> TimedPlan:
@@ -156,8 +154,8 @@ class Corridor:
 
 def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, float],
                    goal: tuple[float, float], route_levels: tuple[int, ...],
-                   linearisation_m: float = LINEARISATION_M, dwell_s: float = 0.0
-                   ) -> Corridor:
+                   linearisation_m: float = LINEARISATION_M, dwell_s: float = 0.0,
+                   shape: IntentShape | None = None) -> Corridor:
     """Routes between two ground points found on ``route_levels`` (duplicates of an earlier
     route dropped), with every leg's validity on every level."""
     lat = finder.lat
@@ -174,7 +172,11 @@ def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, floa
         if route is None:
             continue
         xy = route.path2d
-        if any(len(s) == len(xy) and np.allclose(s, xy, atol=1e-9) for s in seen):
+        same = [i for i, s in enumerate(seen)
+                if len(s) == len(xy) and np.allclose(s, xy, atol=1e-9)]
+        if same:
+            # found again at this level: valid here by construction, like where first found
+            options[same[0]].valid[:, Lr] = True
             continue
         seen.append(xy)
         legs = legs_of(route.points, speeds)
@@ -188,7 +190,7 @@ def build_corridor(finder: RouteFinder, speeds: Speeds, start: tuple[float, floa
         options.append(RouteOption(int(Lr), legs2d, valid, corners,
                                    _changes(lat, corners)))
     return Corridor(lat, speeds, start, goal, options, takeoff_ok, landing_ok, linearisation_m,
-                    dwell_s)
+                    dwell_s, shape if shape is not None else IntentShape(15.0, 5.0))
 
 
 def _legs_valid(finder: RouteFinder, legs2d: list[tuple[np.ndarray, np.ndarray, float, float,

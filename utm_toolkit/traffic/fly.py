@@ -405,7 +405,7 @@ def _conformance(result: Any, ids: Sequence[str],
                             dict[str, list[tuple[float, float]]]]:
     """Per flight: share of flown time inside its intent, excursions, the longest (s),
     flown hours, and the excursions' spans (see the module docstring)."""
-    from .intents import contains, precision_m
+    from .intents import precision_m
 
     iset = result.intents()
     n = len(ids)
@@ -423,7 +423,7 @@ def _conformance(result: Any, ids: Sequence[str],
         ps = np.column_stack([np.interp(ts, t, p[:, c]) for c in range(3)])
         # within F3548's intersection precision (1 cm): a drone settling on its pad is
         # a fraction of a millimetre below the ground, not outside its volume
-        inside = contains(iset.flights.get(fid, ()), ts, ps, tol_m=precision_m())
+        inside = iset.contains(fid, ts, ps, tol_m=precision_m())
         step = ts[1] - ts[0]
         conf[i] = float(inside.mean())
         hours[i] = (t[-1] - t[0]) / 3600.0

@@ -39,7 +39,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,17 +47,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..io.outputs import atomic_write
+from .pieces import AX, AY, BX, BY, GROW, QUAD_SEGS, T0, T1, Z0, Z1, IntentShape, row_pieces, still
 
-#: Longest time span (s) of one volume (a drone at rest, hovering or waiting).
-CHUNK_S = 60.0
-#: A piece's horizontal travel, at most, as a share of the horizontal buffer (the vertical:
-#: the vertical buffer).
-CHUNK_SHARE_H = 1.0 / 3.0
-#: Polygon vertices per quarter circle of a buffer's rounded ends.
-QUAD_SEGS = 3
-#: The circumscribed polygon's growth over the exact buffer radius.
-GROW = 1.0 / math.cos(math.pi / (4 * QUAD_SEGS))
 #: The traffic's default epoch (the start of its seconds), RFC3339.
 DEFAULT_EPOCH = "2026-01-01T00:00:00Z"
 
@@ -205,126 +196,70 @@ class Volume:
                                               format="RFC3339"))
 
 
-# ============================================================================ building
-def _crossings(C: np.ndarray, t: np.ndarray, step: float) -> np.ndarray:
-    """Instants at which the non-decreasing piecewise-linear ``C(t)`` (values at ``t``)
-    first reaches each multiple of ``step`` above ``C[0]``."""
-    targets = C[0] + step * np.arange(1, int(math.floor((C[-1] - C[0]) / step)) + 1)
-    if len(targets) == 0:
-        return np.zeros(0)
-    k = np.clip(np.searchsorted(C, targets, side="left"), 1, len(C) - 1)
-    c0, c1 = C[k - 1], C[k]
-    f = np.where(c1 > c0, (targets - c0) / np.where(c1 > c0, c1 - c0, 1.0), 1.0)
-    return t[k - 1] + f * (t[k] - t[k - 1])
+# ============================================================================ from pieces
+def _stadiums(pieces: np.ndarray, R: float) -> np.ndarray:
+    """Outline rings (m, 14, 2) of moving pieces: each track grown by ``R`` with half
+    12-gon caps (the polygon ``shapely.buffer`` makes with :data:`QUAD_SEGS`), counter-
+    clockwise, without the closing repeat."""
+    a = pieces[:, [AX, AY]]
+    b = pieces[:, [BX, BY]]
+    d = b - a
+    u = d / np.linalg.norm(d, axis=1)[:, None]
+    n = np.column_stack([-u[:, 1], u[:, 0]])
+    th = np.radians(90.0 / QUAD_SEGS * np.arange(2 * QUAD_SEGS + 1) - 90.0)
+    # (pieces, vertices, 2): the cap's directions from its end, -90..90 deg off the track
+    arc = R * (np.cos(th)[None, :, None] * u[:, None, :]
+               + np.sin(th)[None, :, None] * n[:, None, :])
+    return np.concatenate([b[:, None, :] + arc, a[:, None, :] - arc], axis=1)  # type: ignore[no-any-return]
 
 
-def _cuts(t: np.ndarray, p: np.ndarray, chunk_h: float, chunk_v: float,
-          chunk_s: float) -> np.ndarray:
-    """Instants at which a piece ends (the first and last row's included): wherever the
-    horizontal travel reaches a multiple of ``chunk_h`` m, the vertical travel a multiple of
-    ``chunk_v`` m or the time a multiple of ``chunk_s`` s from the start (travel is
-    piecewise linear in time: the instants are exact), so no piece travels more."""
-    H = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(p[:, 0]), np.diff(p[:, 1])))])
-    Z = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(p[:, 2])))])
-    cuts = np.concatenate([[t[0], t[-1]], _crossings(H, t, chunk_h),
-                           _crossings(Z, t, chunk_v),
-                           t[0] + chunk_s * np.arange(1, int((t[-1] - t[0]) / chunk_s) + 1)])
-    cuts = np.unique(cuts[(cuts >= t[0]) & (cuts <= t[-1])])
-    keep = np.concatenate([[True], np.diff(cuts) > 1e-6])
-    cuts = cuts[keep]
-    cuts[-1] = t[-1]
-    return cuts
-
-
-def chunks(buffer_h: float, buffer_v: float) -> tuple[float, float]:
-    """The longest horizontal and vertical travel (m) of one piece for these buffers."""
-    return max(buffer_h * CHUNK_SHARE_H, 1.0), max(buffer_v, 1.0)
+def volumes_of(flight_id: str, pieces: np.ndarray, shape: IntentShape) -> list[Volume]:
+    """The ``Volume4D`` of each piece (see :mod:`.pieces`)."""
+    pieces = np.asarray(pieces, dtype=float).reshape(-1, 8)
+    lower = shape.lower(pieces[:, Z0])
+    upper = shape.upper(pieces[:, Z1])
+    circle = still(pieces)
+    rings = _stadiums(pieces[~circle], shape.reach) if (~circle).any() else np.zeros((0, 14, 2))
+    out: list[Volume] = []
+    k = 0
+    for i, row in enumerate(pieces.tolist()):
+        if circle[i]:
+            out.append(Volume(flight_id, float(lower[i]), float(upper[i]), row[T0], row[T1],
+                              center=(row[AX], row[AY]), radius=shape.buffer_h))
+        else:
+            out.append(Volume(flight_id, float(lower[i]), float(upper[i]), row[T0], row[T1],
+                              rings[k]))
+            k += 1
+    return out
 
 
 def flight_volumes(flight_id: str, t: np.ndarray, p: np.ndarray, buffer_h: float,
-                   buffer_v: float, chunk_h: float | None = None, chunk_v: float | None = None,
-                   chunk_s: float = CHUNK_S) -> list[Volume]:
-    """The volumes wholly containing one trajectory (rows ``t`` (n,) s, ``p`` (n, 3) m) with
-    the buffers around it (see the module docstring). ``chunk_h``/``chunk_v`` default to
-    :func:`chunks`."""
-    import shapely
-
-    t = np.asarray(t, dtype=float)
-    p = np.asarray(p, dtype=float).reshape(-1, 3)
-    dh, dv = chunks(buffer_h, buffer_v)
-    ch = float(chunk_h) if chunk_h else dh
-    cv = float(chunk_v) if chunk_v else dv
-    edges = _cuts(t, p, ch, cv, chunk_s) if len(t) > 1 else np.array([t[0], t[0]])
-    a, b = edges[:-1], edges[1:]
-    n = len(a)
-    # each piece: its ends (interpolated) and the rows strictly inside it, in order
-    lo_i = np.searchsorted(t, a, side="right")
-    hi_i = np.searchsorted(t, b, side="left")
-    inner = np.maximum(hi_i - lo_i, 0)
-    counts = inner + 2
-    piece = np.repeat(np.arange(n), counts)
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    pos = np.arange(len(piece)) - start[piece]
-    row = lo_i[piece] + pos - 1  # the row of an inner point
-    ends = (pos == 0) | (pos == counts[piece] - 1)
-    tt = np.where(pos == 0, a[piece], np.where(pos == counts[piece] - 1, b[piece],
-                                               t[np.clip(row, 0, len(t) - 1)]))
-    P = np.empty((len(tt), 3))
-    P[~ends] = p[row[~ends]]
-    for k in range(3):
-        P[ends, k] = np.interp(tt[ends], t, p[:, k])
-    zlo = np.minimum.reduceat(P[:, 2], start)
-    zhi = np.maximum.reduceat(P[:, 2], start)
-    xlo = np.minimum.reduceat(P[:, 0], start)
-    xhi = np.maximum.reduceat(P[:, 0], start)
-    ylo = np.minimum.reduceat(P[:, 1], start)
-    yhi = np.maximum.reduceat(P[:, 1], start)
-    lower = np.maximum(0.0, zlo - buffer_v)
-    upper = zhi + buffer_v
-    still = (xhi - xlo <= 1e-6) & (yhi - ylo <= 1e-6)  # only vertical motion: a circle
-    out: list[Volume | None] = [None] * n
-    for k in np.flatnonzero(still).tolist():
-        out[k] = Volume(flight_id, float(lower[k]), float(upper[k]), float(a[k]), float(b[k]),
-                        center=(float(P[start[k], 0]), float(P[start[k], 1])),
-                        radius=buffer_h)
-    moving = np.flatnonzero(~still)
-    if len(moving):
-        sel = np.isin(piece, moving)
-        lines = shapely.linestrings(P[sel, :2], indices=np.searchsorted(moving, piece[sel]))
-        polys = shapely.buffer(lines, buffer_h * GROW, quad_segs=QUAD_SEGS)
-        coords, idx = shapely.get_coordinates(shapely.get_exterior_ring(polys),
-                                              return_index=True)
-        bounds = np.concatenate([[0], np.flatnonzero(np.diff(idx)) + 1, [len(idx)]])
-        box = shapely.bounds(polys)
-        for j, k in enumerate(moving.tolist()):
-            ring = coords[bounds[j]:bounds[j + 1] - 1]  # without the closing repeat
-            v = Volume(flight_id, float(lower[k]), float(upper[k]), float(a[k]), float(b[k]),
-                       ring)
-            v.__dict__["_shape"] = polys[j]
-            v.__dict__["_bounds"] = tuple(box[j].tolist())
-            out[k] = v
-    return [v for v in out if v is not None]
+                   buffer_v: float) -> list[Volume]:
+    """The volumes wholly containing one trajectory (rows ``t`` (n,) s, ``p`` (n, 3) m)
+    with the buffers around it (:func:`.pieces.row_pieces`)."""
+    shape = IntentShape(float(buffer_h), float(buffer_v))
+    return volumes_of(flight_id, row_pieces(t, p, shape), shape)
 
 
 def swept_measure(t: np.ndarray, p: np.ndarray, buffer_h: float, buffer_v: float) -> float:
     """4D measure (m^3 s) of the trajectory swept by the buffers: at each instant a disc of
-    radius ``buffer_h`` times the height ``min(z + b_v, z + b_v) - max(0, z - b_v)``."""
+    radius ``buffer_h`` times the height ``(z + b_v) - max(0, z - b_v)``."""
     t = np.asarray(t, float)
-    z = np.asarray(p, float)[:, 2]
-    total = 0.0
-    for k in range(len(t) - 1):
-        # the height is piecewise linear in z (kink at z = b_v): integrate exactly
-        za, zb, d = z[k], z[k + 1], t[k + 1] - t[k]
-        if d <= 0:
-            continue
-        pts = [0.0, 1.0]
-        if (za - buffer_v) * (zb - buffer_v) < 0:
-            pts.insert(1, (buffer_v - za) / (zb - za))
-        for u0, u1 in zip(pts[:-1], pts[1:], strict=True):
-            zm = za + 0.5 * (u0 + u1) * (zb - za)
-            hgt = (zm + buffer_v) - max(0.0, zm - buffer_v)
-            total += hgt * (u1 - u0) * d
-    return math.pi * buffer_h ** 2 * total
+    z = np.asarray(p, float).reshape(-1, 3)[:, 2]
+    if len(t) < 2:
+        return 0.0
+    za, zb, d = z[:-1], z[1:], np.diff(t)
+    # the height is piecewise linear in z with a kink at z = b_v: split the rows there
+    cross = (za - buffer_v) * (zb - buffer_v) < 0
+    u = np.where(cross, (buffer_v - za) / np.where(zb != za, zb - za, 1.0), 1.0)
+
+    def part(z0: np.ndarray, z1: np.ndarray, w: np.ndarray) -> np.ndarray:
+        zm = 0.5 * (z0 + z1)
+        return ((zm + buffer_v) - np.maximum(0.0, zm - buffer_v)) * w
+
+    zc = za + u * (zb - za)
+    total = part(za, zc, u * d) + np.where(cross, part(zc, zb, (1.0 - u) * d), 0.0)
+    return float(math.pi * buffer_h ** 2 * np.sum(np.where(d > 0, total, 0.0)))
 
 
 def tightness(volumes: Sequence[Volume], t: np.ndarray, p: np.ndarray, buffer_h: float,
@@ -358,99 +293,6 @@ def contains(volumes: Sequence[Volume], t: np.ndarray, p: np.ndarray, tol_m: flo
 
 
 # ============================================================================ intersection
-class IntentIndex:
-    """Accepted flights' volumes in a space-time index, with the exact F3548 intersection
-    test at :func:`precision_m` (see the module docstring)."""
-
-    def __init__(self, cell_m: float = 60.0, zcell_m: float = 20.0, tcell_s: float = 30.0
-                 ) -> None:
-        from .separation import SpaceTimeIndex
-
-        self.index = SpaceTimeIndex(cell_m, zcell_m, tcell_s, 20)
-        self.volumes: list[Volume] = []
-        self.eps = precision_m()
-        cap = 1 << 12
-        self.lo = np.empty((cap, 4))
-        self.hi = np.empty((cap, 4))
-        self.priority = np.empty(cap, np.int64)
-        self.owner = np.empty(cap, np.int64)  # an index into self.flights
-        self.shrunk = np.empty(cap, dtype=object)  # outlines shrunk by half the precision
-        self.flights: list[str] = []
-        self.n = 0
-
-    def _room(self, need: int) -> None:
-        cap = len(self.priority)
-        if need <= cap:
-            return
-        while cap < need:
-            cap *= 2
-        for name in ("lo", "hi", "priority", "owner", "shrunk"):
-            old = getattr(self, name)
-            new = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
-            new[: self.n] = old[: self.n]
-            setattr(self, name, new)
-
-    def add(self, volumes: Sequence[Volume], priority: int) -> None:
-        """Index one accepted flight's volumes."""
-        import shapely
-
-        if not volumes:
-            return
-        lo, hi = _boxes(volumes)
-        m = len(volumes)
-        self._room(self.n + m)
-        s = slice(self.n, self.n + m)
-        self.lo[s], self.hi[s] = lo, hi
-        self.priority[s] = int(priority)
-        self.owner[s] = len(self.flights)
-        self.flights.append(volumes[0].flight_id)
-        shrunk = shapely.buffer(np.array([v.shape() for v in volumes], dtype=object),
-                                -0.5 * self.eps)
-        shapely.prepare(shrunk)
-        self.shrunk[s] = shrunk
-        self.volumes.extend(volumes)
-        self.index.insert(lo, hi, np.arange(self.n, self.n + m))
-        self.n += m
-
-    def first_hit(self, volumes: Sequence[Volume], min_priority: int | None = None
-                  ) -> tuple[str, int] | None:
-        """``(flight_id, priority)`` of an indexed volume that one of ``volumes``
-        intersects (only those of priority >= ``min_priority`` when given), or None."""
-        import shapely
-
-        if not volumes or self.n == 0:
-            return None
-        lo, hi = _boxes(volumes)
-        ks: list[np.ndarray] = []
-        js: list[np.ndarray] = []
-        for k in range(len(volumes)):
-            cand = self.index.query(lo[k], hi[k])
-            if len(cand):
-                ks.append(np.full(len(cand), k))
-                js.append(cand)
-        if not js:
-            return None
-        K, J = np.concatenate(ks), np.concatenate(js)
-        e = self.eps
-        keep = ((lo[K, 3] < self.hi[J, 3]) & (self.lo[J, 3] < hi[K, 3])
-                & (lo[K, 2] < self.hi[J, 2] - e) & (self.lo[J, 2] < hi[K, 2] - e)
-                & (lo[K, 0] < self.hi[J, 0] - e) & (self.lo[J, 0] < hi[K, 0] - e)
-                & (lo[K, 1] < self.hi[J, 1] - e) & (self.lo[J, 1] < hi[K, 1] - e))
-        if min_priority is not None:
-            keep &= self.priority[J] >= min_priority
-        K, J = K[keep], J[keep]
-        if len(K) == 0:
-            return None
-        mine = shapely.buffer(np.array([volumes[k].shape() for k in np.unique(K)],
-                                       dtype=object), -0.5 * e)
-        which = np.searchsorted(np.unique(K), K)
-        hit = np.flatnonzero(shapely.intersects(mine[which], self.shrunk[J]))
-        if len(hit) == 0:
-            return None
-        j = int(J[hit[0]])
-        return self.flights[int(self.owner[j])], int(self.priority[j])
-
-
 def _boxes(volumes: Sequence[Volume]) -> tuple[np.ndarray, np.ndarray]:
     lo = np.empty((len(volumes), 4))
     hi = np.empty((len(volumes), 4))
@@ -515,15 +357,18 @@ def intersecting_pairs(volumes: Sequence[Volume], priorities: dict[str, int] | N
 # ============================================================================ the set
 @dataclass(frozen=True, eq=False)
 class IntentSet:
-    """Every accepted flight's volumes, with the buffers that made them.
+    """Every accepted flight's intent: its pieces (:mod:`.pieces`) and the buffers that
+    make them volumes.
 
-    ``volumes`` by flight id (flight order); ``georef`` the world's georeference (None:
-    no WGS84 file); ``epoch`` what the seconds count from.
+    ``ids`` the flights in order, flight ``k``'s pieces ``pieces[offsets[k]:offsets[k +
+    1]]``; ``georef`` the world's georeference (None: no WGS84 file); ``epoch`` what the
+    seconds count from. The ``Volume4D`` objects (:attr:`flights`) are made when asked for.
     """
 
-    flights: dict[str, tuple[Volume, ...]]
-    buffer_h_m: float
-    buffer_v_m: float
+    ids: tuple[str, ...]
+    pieces: np.ndarray = field(repr=False)
+    offsets: np.ndarray = field(repr=False)
+    shape: IntentShape
     tracking_allowance_m: tuple[float, float]
     separation_m: tuple[float, float]
     georef: Any = field(default=None, repr=False)
@@ -532,16 +377,135 @@ class IntentSet:
     ground_m: float = 0.0
 
     @property
+    def buffer_h_m(self) -> float:
+        return self.shape.buffer_h
+
+    @property
+    def buffer_v_m(self) -> float:
+        return self.shape.buffer_v
+
+    def __len__(self) -> int:
+        """The number of volumes."""
+        return len(self.pieces)
+
+    def _row(self, flight_id: str) -> int:
+        rows = self.__dict__.get("_rows")
+        if rows is None:
+            rows = self.__dict__["_rows"] = {f: k for k, f in enumerate(self.ids)}
+        return rows[flight_id]  # type: ignore[no-any-return]
+
+    def pieces_of(self, flight_id: str) -> np.ndarray:
+        """One flight's pieces (m, 8) (empty for a flight without an intent)."""
+        try:
+            k = self._row(flight_id)
+        except KeyError:
+            return np.zeros((0, 8))
+        return self.pieces[self.offsets[k]:self.offsets[k + 1]]
+
+    def volumes_of(self, flight_id: str) -> tuple[Volume, ...]:
+        """One flight's volumes."""
+        got = self.__dict__.get("_flights")
+        if got is not None:
+            return got.get(flight_id, ())  # type: ignore[no-any-return]
+        return tuple(volumes_of(flight_id, self.pieces_of(flight_id), self.shape))
+
+    @property
+    def flights(self) -> dict[str, tuple[Volume, ...]]:
+        """The volumes by flight id (flight order; made once)."""
+        got = self.__dict__.get("_flights")
+        if got is None:
+            got = self.__dict__["_flights"] = {
+                fid: tuple(volumes_of(fid, self.pieces_of(fid), self.shape)) for fid in self.ids}
+        return got  # type: ignore[no-any-return]
+
+    @property
     def volumes(self) -> tuple[Volume, ...]:
         return tuple(v for vols in self.flights.values() for v in vols)
 
     def by_flight(self) -> dict[str, list[Volume]]:
         return {k: list(v) for k, v in self.flights.items()}
 
-    def conflicts(self) -> dict[str, set[tuple[str, str]]]:
-        """Flight pairs whose intents intersect, by equal / different priority."""
-        return intersecting_pairs(self.volumes, self.priorities)
+    def owners(self) -> np.ndarray:
+        """The flight index of every piece."""
+        return np.repeat(np.arange(len(self.ids)), np.diff(self.offsets))
 
+    def conflicts(self) -> dict[str, set[tuple[str, str]]]:
+        """Flight pairs whose intents intersect (the module docstring's test), by equal /
+        different priority: candidate piece pairs through a space-time index, decided by
+        their tracks' distance where it settles the question and by the outlines (shrunk
+        by half the precision) in the band between."""
+        import shapely
+
+        from ._intent_kernels import intersection_candidates, piece_boxes
+        from .separation import SpaceTimeIndex
+
+        out: dict[str, set[tuple[str, str]]] = {"equal": set(), "different": set()}
+        n = len(self.pieces)
+        if n < 2 or len(self.ids) < 2:
+            return out
+        S = np.ascontiguousarray(self.pieces, dtype=float)
+        R, bh, bv = self.shape.reach, self.shape.buffer_h, self.shape.buffer_v
+        eps = precision_m()
+        idx = SpaceTimeIndex(max(2.0 * R + self.shape.chunk_h, 10.0), max(2.0 * bv, 5.0),
+                             30.0, 22)
+        lo, hi = piece_boxes(S, R, bv)
+        idx.insert(lo, hi, np.arange(n))
+        owner = self.owners()
+        ia, ib, sure = intersection_candidates(S, owner, idx.head, idx.nxt, idx.ent, idx.cell,
+                                               idx.zcell, idx.tcell, idx.mask, R, bh, bv, eps)
+        pairs = {(int(owner[i]), int(owner[j])) for i, j in zip(ia[sure].tolist(),
+                                                                ib[sure].tolist(), strict=True)}
+        # the band: decide by the outlines, once per flight pair not known already
+        ja, jb = ia[~sure], ib[~sure]
+        pend = [(int(i), int(j)) for i, j in zip(ja.tolist(), jb.tolist(), strict=True)
+                if (int(owner[i]), int(owner[j])) not in pairs]
+        if pend:
+            need = sorted({k for pr in pend for k in pr})
+            shapes: dict[int, Any] = {}
+            for k in need:
+                f = self.ids[int(owner[k])]
+                v = volumes_of(f, S[k:k + 1], self.shape)[0]
+                shapes[k] = v.shape().buffer(-0.5 * eps)
+            ga = np.array([shapes[i] for i, _ in pend], dtype=object)
+            gb = np.array([shapes[j] for _, j in pend], dtype=object)
+            for (i, j), hit in zip(pend, shapely.intersects(ga, gb).tolist(), strict=True):
+                if hit:
+                    pairs.add((int(owner[i]), int(owner[j])))
+        prio = self.priorities
+        for fa, fb in pairs:
+            a, b = sorted((self.ids[fa], self.ids[fb]))
+            same = prio.get(a, 0) == prio.get(b, 0)
+            out["equal" if same else "different"].add((a, b))
+        return out
+
+    def contains(self, flight_id: str, t: np.ndarray, p: np.ndarray, tol_m: float = 1e-6
+                 ) -> np.ndarray:
+        """Whether each point ``p[k]`` (m) at ``t[k]`` (s) lies in one of the flight's
+        volumes whose span holds ``t[k]`` (bool (n,)); ``tol_m`` forgives round-off. Exact:
+        by the distance to the tracks where it decides, by the outline in the band."""
+
+        from ._intent_kernels import containment
+
+        t = np.ascontiguousarray(t, dtype=float).reshape(-1)
+        p = np.ascontiguousarray(p, dtype=float).reshape(-1, 3)
+        S = np.ascontiguousarray(self.pieces_of(flight_id), dtype=float)
+        got = containment(t, p, S, self.shape.buffer_h, self.shape.reach,
+                          self.shape.buffer_v, float(tol_m))
+        amb = np.flatnonzero(got == 2)
+        inside = got == 1
+        if len(amb):
+            vols = volumes_of(flight_id, S, self.shape)
+            inside[amb] = contains(vols, t[amb], p[amb], tol_m)
+        return inside  # type: ignore[no-any-return]
+
+    def tightness(self, flight_id: str, t: np.ndarray, p: np.ndarray) -> float:
+        """The 4D measure of the flight's volumes (summed: an upper bound of their union's)
+        over that of its rows ``t``, ``p`` swept by the buffers (>= 1)."""
+        swept = swept_measure(t, p, self.shape.buffer_h, self.shape.buffer_v)
+        total = float(self.shape.measure(self.pieces_of(flight_id)).sum())
+        return total / swept if swept > 0 else math.inf
+
+    # ------------------------------------------------------------------ files
     def _header(self) -> dict[str, Any]:
         return {
             "format": "utm-intents/2",
@@ -554,38 +518,84 @@ class IntentSet:
             "intersection_precision_m": precision_m(),
         }
 
-    def _entries(self, volume: Any) -> list[dict[str, Any]]:
-        return [{"flight_id": fid, "priority": self.priorities.get(fid, 0),
-                 "state": "Accepted", "volumes": [volume(v) for v in vols]}
-                for fid, vols in self.flights.items()]
+    def _local_header(self) -> dict[str, Any]:
+        return {**self._header(), "frame": "world (x east, y north, m; z above ground; "
+                "times in s from the epoch)"}
+
+    def _f3548_header(self) -> dict[str, Any]:
+        return {**self._header(), "frame": "WGS84 (F3548 Volume4D: lat/lng, W84 altitudes "
+                f"= {self.ground_m:g} m ground ellipsoid height + height above ground, "
+                "RFC3339 times)", "ground_ellipsoid_height_m": self.ground_m}
+
+    def _entries(self, wgs84: bool) -> Iterable[dict[str, Any]]:
+        for fid in self.ids:
+            vols = volumes_of(fid, self.pieces_of(fid), self.shape)
+            yield {"flight_id": fid, "priority": self.priorities.get(fid, 0),
+                   "state": "Accepted", "volumes": _volume_dicts(
+                       vols, self.georef if wgs84 else None, self.epoch, self.ground_m)}
 
     def to_local_json(self) -> dict[str, Any]:
         """``intents_local.json``: the world frame, heights above ground, seconds."""
-        return {**self._header(), "frame": "world (x east, y north, m; z above ground; "
-                "times in s from the epoch)", "intents": self._entries(Volume.to_local)}
+        return {**self._local_header(), "intents": list(self._entries(False))}
 
     def to_json(self) -> dict[str, Any]:
         """``intents.json``: F3548 ``Volume4D`` in WGS84 for a georeferenced world, else the
         world-frame volumes."""
         if self.georef is None:
             return self.to_local_json()
-        return {**self._header(), "frame": "WGS84 (F3548 Volume4D: lat/lng, W84 altitudes "
-                f"= {self.ground_m:g} m ground ellipsoid height + height above ground, "
-                "RFC3339 times)", "ground_ellipsoid_height_m": self.ground_m,
-                "intents": self._entries(lambda v: v.to_f3548(self.georef, self.epoch,
-                                                               self.ground_m))}
+        return {**self._f3548_header(), "intents": list(self._entries(True))}
 
     def write(self, out_dir: str | Path) -> tuple[Path, Path]:
-        """``intents.json`` and ``intents_local.json`` into ``out_dir`` (created)."""
-        from ..io.outputs import check_output_dir
+        """``intents.json`` and ``intents_local.json`` into ``out_dir`` (created), written
+        flight by flight."""
+        from ..io.outputs import atomic_open, check_output_dir
 
         d = check_output_dir(out_dir, "intents folder")
         a = d / "intents.json"
         b = d / "intents_local.json"
-        atomic_write(a, json.dumps(self.to_json(), allow_nan=False), "intents JSON")
-        atomic_write(b, json.dumps(self.to_local_json(), allow_nan=False),
-                     "intents JSON (world frame)")
+        for path, wgs84, what in ((a, self.georef is not None, "intents JSON"),
+                                  (b, False, "intents JSON (world frame)")):
+            head = self._f3548_header() if wgs84 else self._local_header()
+            with atomic_open(path, what) as fh:
+                fh.write(json.dumps(head, allow_nan=False)[:-1] + ', "intents": [')
+                for k, entry in enumerate(self._entries(wgs84)):
+                    fh.write(("" if k == 0 else ", ") + json.dumps(entry, allow_nan=False))
+                fh.write("]}")
         return a, b
+
+
+def _volume_dicts(vols: Sequence[Volume], georef: Any, epoch: _dt.datetime,
+                  ground_m: float) -> list[dict[str, Any]]:
+    """The volumes as JSON objects: world-frame ``Volume4D`` shapes (``georef`` None) or
+    F3548 ``Volume4D`` (WGS84, W84 altitudes, RFC3339; what :meth:`Volume.to_f3548` gives,
+    made in bulk)."""
+    if georef is None:
+        return [v.to_local() for v in vols]
+    pts = [np.asarray([v.center]) if v.center is not None else np.asarray(v.polygon)
+           for v in vols]
+    allp = np.concatenate(pts) if pts else np.zeros((0, 2))
+    lon, lat = georef.to_wgs84(allp[:, 0], allp[:, 1])
+    lon, lat = np.asarray(lon).tolist(), np.asarray(lat).tolist()
+    out: list[dict[str, Any]] = []
+    k = 0
+    for v, pp in zip(vols, pts, strict=True):
+        m = len(pp)
+        if v.center is not None:
+            v3: dict[str, Any] = {"outline_circle": {
+                "center": {"lat": lat[k], "lng": lon[k]},
+                "radius": {"value": float(v.radius), "units": "M"}}}
+        else:
+            v3 = {"outline_polygon": {"vertices": [{"lat": lat[k + i], "lng": lon[k + i]}
+                                                   for i in range(m)]}}
+        k += m
+        v3["altitude_lower"] = {"value": float(ground_m + v.altitude_lower),
+                                "reference": "W84", "units": "M"}
+        v3["altitude_upper"] = {"value": float(ground_m + v.altitude_upper),
+                                "reference": "W84", "units": "M"}
+        out.append({"volume": v3,
+                    "time_start": {"value": rfc3339(epoch, v.time_start), "format": "RFC3339"},
+                    "time_end": {"value": rfc3339(epoch, v.time_end), "format": "RFC3339"}})
+    return out
 
 
 def buffers(result: Any) -> tuple[float, float]:
@@ -594,25 +604,27 @@ def buffers(result: Any) -> tuple[float, float]:
     return result.h_m / 2.0 + eh, result.v_m / 2.0 + ev
 
 
-def build_intents(result: Any, epoch: Any = None, georef: Any = None,
-                  volumes: Mapping[str, Sequence[Volume]] | None = None) -> IntentSet:
-    """The intents of a :class:`~.core.TrafficResult`'s accepted flights (``volumes``: the
-    ones its strategy already built, by flight id)."""
-    bh, bv = buffers(result)
-    flights: dict[str, tuple[Volume, ...]] = {}
+def build_intents(result: Any, epoch: Any = None, georef: Any = None) -> IntentSet:
+    """The intents of a :class:`~.core.TrafficResult`'s accepted flights: the pieces each
+    outcome carries, or those of its rows (and pad dwell) where it has none."""
+    shape = IntentShape(*buffers(result))
+    ids: list[str] = []
+    parts: list[np.ndarray] = []
     prio: dict[str, int] = {}
-    have = volumes or {}
     for f in result.accepted:
         fid = f.request.flight_id
-        vols = have.get(fid)
-        if vols is None:
-            vols = flight_volumes(fid, *intent_rows(f, result), bh, bv)
-        flights[fid] = tuple(vols)
+        P = getattr(f, "pieces", None)
+        if P is None:
+            P = row_pieces(*intent_rows(f, result), shape)
+        ids.append(fid)
+        parts.append(np.asarray(P, dtype=float).reshape(-1, 8))
         prio[fid] = int(f.request.priority)
+    offsets = np.concatenate([[0], np.cumsum([len(P) for P in parts])]).astype(np.int64)
+    pieces = np.concatenate(parts) if parts else np.zeros((0, 8))
     eh, ev = result.tracking_allowance_m
     geo = georef if georef is not None else getattr(result.world, "georef", None)
-    return IntentSet(flights, bh, bv, (float(eh), float(ev)), (result.h_m, result.v_m), geo,
-                     prio, parse_epoch(epoch))
+    return IntentSet(tuple(ids), pieces, offsets, shape, (float(eh), float(ev)),
+                     (result.h_m, result.v_m), geo, prio, parse_epoch(epoch))
 
 
 def intent_rows(outcome: Any, result: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -627,12 +639,3 @@ def with_dwell(t: np.ndarray, p: np.ndarray, dwell_s: float) -> tuple[np.ndarray
     if dwell_s <= 0 or len(t) == 0:
         return t, p
     return np.append(t, t[-1] + dwell_s), np.vstack([p, p[-1:]])
-
-
-def count_pairs(pairs: dict[str, set[tuple[str, str]]]) -> dict[str, int]:
-    return {k: len(v) for k, v in pairs.items()}
-
-
-def iter_volumes(intents: Iterable[Sequence[Volume]]) -> Iterable[Volume]:
-    for vols in intents:
-        yield from vols

@@ -137,9 +137,11 @@ class Leg:
         leg = Leg(self.points + off, self.cum, self.v, self.a, self.duration)
         rows = self.__dict__.get("_rows", {})
         leg.__dict__["_rows"] = {k: (tau, p + off) for k, (tau, p) in rows.items()}
-        pieces = self.__dict__.get("_pieces", {})
-        leg.__dict__["_pieces"] = {k: (P0 + off, U, s0, s1)
-                                   for k, (P0, U, s0, s1) in pieces.items()}
+        ipieces = self.__dict__.get("_ipieces", {})
+        if ipieces:
+            from .pieces import translate
+
+            leg.__dict__["_ipieces"] = {k: translate(v, off) for k, v in ipieces.items()}
         return leg
 
     def breakpoints(self, linearisation_m: float = LINEARISATION_M) -> np.ndarray:
@@ -261,19 +263,3 @@ class TimedPlan:
                 out[m] = leg.position(t[m] - s)
         return out
 
-
-def pieces_of_leg(leg: Leg, linearisation_m: float = LINEARISATION_M
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """A leg's 4D pieces relative to its start: ``(P0 (m, 3), U (m, 3), s0 (m,), s1 (m,))``,
-    position ``P0 + U (sigma - s0)`` for ``sigma`` in ``[s0, s1]`` s after the start
-    (contiguous arrays, cached on the leg and carried by :meth:`Leg.translated`)."""
-    cache: dict[float, tuple] = leg.__dict__.setdefault("_pieces", {})
-    hit = cache.get(linearisation_m)
-    if hit is None:
-        tau, p = leg.rel_rows(linearisation_m)
-        dt = np.diff(tau)
-        U = np.diff(p, axis=0) / dt[:, None]
-        hit = cache[linearisation_m] = (np.ascontiguousarray(p[:-1]), np.ascontiguousarray(U),
-                                        np.ascontiguousarray(tau[:-1]),
-                                        np.ascontiguousarray(tau[1:]))
-    return hit  # type: ignore[no-any-return]

@@ -4,20 +4,22 @@ level, landing column.
 A pad joins a level by its terminal (:func:`utm_toolkit.geometry.freespace.terminals`): its
 vertical column certified exactly against the clearance model and, where its own cell is
 restricted, a certified straight leg at the level to the nearest free cell, as the grid
-planners' endpoints. The 2D search is an 8-connected weighted A* on the level's unrestricted
-cells (numba, :mod:`._route_kernels`) between the pads' terminal cells, then the path is
-string-pulled and its corners relaxed on the lattice
-(:func:`~utm_toolkit.geometry.freespace.traverse.shorten_on_lattice`): every segment stays in
-unrestricted cells, so each of its points keeps the margin (the lattice's slack argument),
-the attach legs are kept as they were certified. The legs a flight is accepted with are
-certified exactly again when it is accepted (:meth:`.core.TrafficContext.certify`).
+planners' endpoints. The 2D search is a weighted jump-point search on the level's
+unrestricted cells (8-connected, the grid planners' kernel :mod:`utm_toolkit.planners._jps_core`
+on the lattice's bit planes) between the pads' terminal cells; its jump points are joined by
+straight or diagonal lattice runs, then the path is string-pulled and its corners relaxed on
+the lattice (:func:`~utm_toolkit.geometry.freespace.traverse.shorten_on_lattice`): every
+segment stays in unrestricted cells, so each of its points keeps the margin (the lattice's
+slack argument), the attach legs are kept as they were certified. The legs a flight is
+accepted with are certified exactly again when it is accepted
+(:meth:`.core.TrafficContext.certify`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,13 +27,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.clearance import ClearanceModel
     from ..geometry.freespace import Lattice, Terminal
 
-#: Heuristic weight of the 2D A*: routes within this factor of the lattice optimum, found
+#: Heuristic weight of the 2D search: routes within this factor of the lattice optimum, found
 #: with far fewer expansions than the optimal search.
 DEFAULT_WEIGHT = 1.2
-#: Landmarks (ALT) are built for a level whose free cells are fewer than this share: there
-#: the obstacles make the octile bound loose (streets, courtyards). Decided from the layer
-#: alone, so a route never depends on which searches came before it.
-LANDMARK_FREE_SHARE = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,50 +57,20 @@ class RouteFinder:
         self.lat = lattice
         self.model = model
         self.weight = float(weight)
-        self._stack = np.ascontiguousarray(lattice.free, dtype=np.uint8)
         self._pads: dict[tuple[float, float], tuple[list[Terminal | None], dict[int, str]]] = {}
-        self._layers = [self._stack[L] for L in range(lattice.n_levels)]
-        _, ny, nx = lattice.shape
-        n = ny * nx
-        self._g = np.zeros(n, np.float64)
-        self._parent = np.zeros(n, np.int64)
-        self._stamp = np.zeros(n, np.int64)
-        self._closed = np.zeros(n, np.int64)
-        self._run = 2
         self._cache: dict[tuple, LevelRoute | None] = {}
         self.expansions = 0
         self.searches = 0
-        self.landmark_s = 0.0
-        self._no_lm = np.zeros((0, n), np.float32)
-        self._lm: dict[int, np.ndarray] = {}
 
-    def _landmarks(self, L: int) -> np.ndarray:
-        """The level's landmark distance fields (ALT) when its free share is below
-        LANDMARK_FREE_SHARE (built on its first search), else none."""
-        lm = self._lm.get(L)
-        if lm is not None:
-            return lm
-        if float(np.mean(self._layers[L])) >= LANDMARK_FREE_SHARE:
-            self._lm[L] = self._no_lm
-            return self._no_lm
-        import time
+    def _bits(self) -> Any:
+        """The lattice's bit planes for in-plane jump-point search (made once, shared with
+        the grid planners through the lattice's derived data)."""
+        from ..geometry.derived import derived
+        from ..planners._jps_core import build_bits
 
-        from ._route_kernels import dijkstra_2d
-
-        t0 = time.perf_counter()
-        layer = self._layers[L]
-        ny, nx = layer.shape
-        free = np.argwhere(layer != 0)
-        # landmarks on the periphery: the free cells nearest the corners and edge middles
-        targets = np.array([(0, 0), (0, nx // 2), (0, nx - 1), (ny // 2, nx - 1),
-                            (ny - 1, nx - 1), (ny - 1, nx // 2), (ny - 1, 0), (ny // 2, 0)])
-        lm = np.empty((len(targets), ny * nx), np.float32)
-        for k, (ty, tx) in enumerate(targets):
-            c = free[int(np.argmin((free[:, 0] - ty) ** 2 + (free[:, 1] - tx) ** 2))]
-            dijkstra_2d(layer, int(c[0]), int(c[1]), lm[k])
-        self._lm[L] = lm
-        self.landmark_s += time.perf_counter() - t0
-        return lm
+        lat = self.lat
+        return derived(lat, "jump-bits", False, lambda: build_bits(
+            lat.blocked, np.zeros((0,) + lat.shape[1:], np.uint8), False))
 
     def pad(self, x: float, y: float) -> tuple[list[Terminal | None], dict[int, str]]:
         """The ground point's terminal on each level (None where it has none) and, for
@@ -146,28 +114,27 @@ class RouteFinder:
     def _search(self, start: tuple[float, float], goal: tuple[float, float], L: int,
                 bound_m: float) -> LevelRoute | None:
         from ..geometry.freespace.traverse import shorten_on_lattice
-        from ._route_kernels import astar_2d
+        from ..planners._astar_core import HEURISTICS
+        from ..planners._jps_core import search
 
         lat = self.lat
         ts, tg = self.pad(*start)[0][L], self.pad(*goal)[0][L]
         if ts is None or tg is None:
             return None
-        _, sy, sx = ts.node
-        _, gy, gx = tg.node
-        layer = self._layers[L]
-        self._run += 2
         res = lat.resolution
-        bound = bound_m / res if math.isfinite(bound_m) else math.inf
-        cost, exp, path = astar_2d(layer, sy, sx, gy, gx, self.weight, bound, self._g,
-                                   self._parent, self._stamp, self._closed, self._run,
-                                   self._landmarks(L))
+        # a finite bound only prunes the optimal search: with weight the bound is not used
+        bound = bound_m if math.isfinite(bound_m) else math.inf
+        cost, exp, path, *_ = search(self._bits(), float(res),
+                                     np.asarray(lat.levels, np.float64), [(ts.node, 0.0)],
+                                     [(tg.node, 0.0)], HEURISTICS["octile"], False,
+                                     weight=self.weight, bound=bound)
         self.expansions += int(exp)
         self.searches += 1
-        if not math.isfinite(cost):
+        if not math.isfinite(cost) or (math.isfinite(bound_m) and cost > bound_m):
             return None
         # the pads' exact positions at both ends, their attach points (a free cell's centre
         # reached by a certified leg, or the pad itself), the lattice path between
-        cx, cy = lat.cell_center(path[:, 0], path[:, 1])
+        cx, cy = lat.cell_center(path[:, 1], path[:, 2])
         centres = np.column_stack([np.atleast_1d(cx), np.atleast_1d(cy)])
         head = [start, ts.attach[:2]]
         tail = [tg.attach[:2], goal]

@@ -1,5 +1,5 @@
 """Safe-interval path planning (SIPP) of one flight through its corridor, against the
-reservations of the flights accepted before it.
+intents of the flights accepted before it.
 
 Graph: the ground at the start pad; one node per (route, leg end, level) where the drone is
 at rest (the follower stops at every leg end anyway); the goal pad on the ground. Edges are
@@ -7,15 +7,16 @@ the follower's moves: take-off to a level, a horizontal leg at a level, a level 
 leg end, landing. Waiting is allowed on the ground before take-off (ground delay, not
 airborne, so always safe) and in the air at any node while it is safe (hover).
 
-Each node's *safe intervals* are the complement of the times a drone at rest there would
-conflict with a reservation; each move's *bad departures* are the union, over its pieces and
-the reserved pieces near it, of the exact departure intervals of
-:func:`._sipp_kernels.bad_tau`. A state is (node, safe interval, how it was reached); the
-search is A* on the earliest arrival in each state with the remaining no-wait flight time as
-the (admissible, consistent) heuristic, so the first goal reached is the earliest arrival the
-corridor allows. A vertical move is never followed by another vertical move, so no two
-consecutive legs are collinear and a plan without waits is timed exactly like the follower
-would time its waypoints.
+Each node's *safe intervals* are the complement of the times the intent of a drone at rest
+there (a circle at the node's level) would meet a reserved intent; each move's *bad
+departures* are the union, over its intent pieces (fixed in space, shifted in time by the
+departure) and the reserved pieces near them in space, of the departures at which their
+time spans overlap (:meth:`.reservations.Reservations.bad_departures`). A state is (node,
+safe interval, how it was reached); the search is A* on the earliest arrival in each state
+with the remaining no-wait flight time as the (admissible, consistent) heuristic, so the
+first goal reached is the earliest arrival the corridor allows. A vertical move is never
+followed by another vertical move, so no two consecutive legs are collinear and a plan
+without waits is timed exactly like the follower would time its waypoints.
 """
 
 from __future__ import annotations

@@ -15,11 +15,13 @@ Built in:
   its requested time; the baseline that shows the conflicts of unmanaged traffic.
 - ``layers``: the cruise level chosen by heading (the semicircular rule, one sector of
   360 / levels degrees per level), departing on time; no other coordination.
-- ``deconflict``: strategic deconfliction before take-off, flights taken in priority then
-  first-come order; each is fitted against the reservations of the flights accepted before
-  it by :func:`.sipp.plan_sipp` (ground delay, level choice, detour, en-route hover, level
-  changes) and accepted only if the exact separation check of its trajectory passes; a
-  flight that fits nowhere within the maximum delay is rejected, never forced.
+- ``deconflict``: strategic deconfliction before take-off (ASTM F3548's: a new operational
+  intent must not intersect an accepted one), flights taken in priority then first-come
+  order; each is fitted against the intents of the flights accepted before it
+  (:class:`.reservations.Reservations`) by :func:`.sipp.plan_sipp` (ground delay, level
+  choice, detour, en-route hover, level changes) and accepted only if its intent passes the
+  exact check; a flight that fits nowhere within the maximum delay is rejected, never
+  forced.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
 
 from .._registry import Entry, Registry, RegistryProblem, class_problem
 from ..options import Option, configure
@@ -125,7 +129,7 @@ class LayersStrategy(_OnTime):
 
 class DeconflictStrategy(BaseStrategy):
     name: ClassVar[str] = "deconflict"
-    summary: ClassVar[str] = ("strategic deconfliction: SIPP against reservations in "
+    summary: ClassVar[str] = ("strategic deconfliction: SIPP against the accepted intents in "
                               "priority then first-come order (delay, level, detour, hover)")
     separates: ClassVar[bool] = True
     options: ClassVar[tuple[StrategyOption, ...]] = (
@@ -140,20 +144,15 @@ class DeconflictStrategy(BaseStrategy):
 
     def plan(self, ctx: TrafficContext, requests: Sequence[FlightRequest]
              ) -> list[FlightOutcome]:
-        from .intents import IntentIndex
         from .reservations import Reservations
         from .sipp import Actions
 
         cfg = self.config
         actions = Actions(cfg["ground_delay"], cfg["hover"], cfg["level_choice"],
                           cfg["level_change"], cfg["detour"])
-        res = Reservations(ctx.plan_h, ctx.plan_v)
-        # trajectories planned this far apart have disjoint intents horizontally; only a
-        # climbing or descending piece (vertical extent up to chunk_v) may overlap another
-        # vertically: refit those further apart, which excludes it
-        bh, bv = ctx.buffer_h, ctx.buffer_v
-        refits = ((ctx.plan_h, ctx.plan_v + 2 * ctx.chunk_v),)
-        intents = IntentIndex(max(4.0 * bh, 20.0), max(2.0 * bv, 10.0))
+        # the accepted intents: a new one must not meet them (F3548 strategic
+        # deconfliction); flights of higher priority were planned first
+        res = Reservations(ctx.shape)
         out = []
         for k, req in enumerate(priority_order(requests)):
             t0 = time.perf_counter()
@@ -165,44 +164,27 @@ class DeconflictStrategy(BaseStrategy):
             if isinstance(found, str):
                 out.append(ctx.reject(req, found, solo, t0))
                 continue
-            plan, how = found
-            vols = ctx.volumes(req.flight_id, plan)
-            hit = intents.first_hit(vols, min_priority=req.priority)
-            for sep in refits:
-                if hit is None:
-                    break
-                # an intent piece overlaps though the trajectories keep the planning
-                # separation: fit again further apart
-                again = self._fit(ctx, res.widened(*sep), corr, req, solo, actions)
-                if isinstance(again, str):
-                    break
-                plan, how = again[0], "refit"
-                vols = ctx.volumes(req.flight_id, plan)
-                hit = intents.first_hit(vols, min_priority=req.priority)
-            if hit is not None:
-                out.append(ctx.reject(req, "its operational intent intersects an accepted "
-                                      "one of equal or higher priority, and no trajectory "
-                                      "further apart fits within the maximum delay", solo, t0))
-                continue
-            outcome = ctx.accept(req, corr, plan, solo, t0, how=how, volumes=vols)
-            if outcome.status == "accepted":
-                res.add(*ctx.reserved_rows(plan), k)
-                intents.add(vols, req.priority)
+            plan, how, pieces = found
+            outcome = ctx.accept(req, corr, plan, solo, t0, how=how, pieces=pieces)
+            if outcome.accepted:
+                res.add(pieces, k)
             out.append(outcome)
         return out
 
     def _fit(self, ctx: TrafficContext, res: Any, corr: Any, req: FlightRequest,
-             solo: tuple[float, Any, int], actions: Any) -> tuple[Any, str] | str:
-        """The earliest conflict-free plan against ``res`` and how it was found (``direct``:
-        the solo trajectory on time), or why there is none."""
+             solo: tuple[float, Any, int], actions: Any
+             ) -> tuple[Any, str, np.ndarray] | str:
+        """The earliest plan whose intent meets no reserved one, how it was found
+        (``direct``: the solo trajectory on time) and its pieces; or why there is none."""
         from .sipp import plan_sipp
 
         cfg = self.config
         dur, r, L = solo
         req_t = req.requested_departure_s
         plan = corr.direct_plan(r, L, req_t)
-        if res.conflicts(*ctx.reserved_rows(plan)) < 0:
-            return plan, "direct"
+        pieces = ctx.pieces(plan)
+        if res.conflicts(pieces) < 0:
+            return plan, "direct", pieces
         found, stats = plan_sipp(corr, res, req_t, req_t + ctx.max_delay_s,
                                  req_t + dur + ctx.max_delay_s, (r, L), actions,
                                  cfg["max_expansions"])
@@ -214,14 +196,16 @@ class DeconflictStrategy(BaseStrategy):
         plan = found
         if plan.hover_s > 1e-6 and actions.ground_delay:
             # the same moves without hovering, departing later: same arrival, less time in
-            # the air, if it is also free
+            # the air, if its intent is also free
             alt = _no_hover(plan)
-            if alt.departure_s <= req_t + ctx.max_delay_s and \
-                    res.conflicts(*ctx.reserved_rows(alt)) < 0:
-                plan = alt
-        if res.conflicts(*ctx.reserved_rows(plan)) >= 0:
-            return "the searched trajectory failed the exact separation check"
-        return plan, "search"
+            if alt.departure_s <= req_t + ctx.max_delay_s:
+                alt_pieces = ctx.pieces(alt)
+                if res.conflicts(alt_pieces) < 0:
+                    return alt, "search", alt_pieces
+        pieces = ctx.pieces(plan)
+        if res.conflicts(pieces) >= 0:
+            return "the searched trajectory's intent failed the exact intersection check"
+        return plan, "search", pieces
 
 
 def _no_hover(plan: Any) -> Any:

@@ -211,11 +211,11 @@ def _add_intents(c: _Commands, result: Any, which: int | Sequence[str], visibili
         ids = list(which)
     if not ids:
         return
-    vols = result.intents().by_flight()
+    iset = result.intents()
     for fid in ids:
-        if fid not in vols:
+        if fid not in iset.ids:
             raise InputError(f"intents of flight {fid!r}: not an accepted flight")
-        for k, v in enumerate(vols[fid]):
+        for k, v in enumerate(iset.volumes_of(fid)):
             ring = np.asarray(v.shape().exterior.coords)[:-1]
             verts, faces = _prism(ring, v.altitude_lower, v.altitude_upper)
             path = f"/traffic/intents/{_node(fid)}/{k}"
