@@ -21,6 +21,7 @@ from utm_toolkit.io import (
     parse_json,
     parse_yaml,
     read_bytes,
+    read_csv,
     read_text,
     shown,
 )
@@ -207,3 +208,34 @@ def test_memory_budget_and_check(monkeypatch: pytest.MonkeyPatch) -> None:
     assert memory_budget() == 1e6
     with pytest.raises(ResourceError, match="more than the 0.0 GB limit; use less"):
         check_memory(2e6, "x", hint="use less")
+
+
+def test_csv_rows_by_column(tmp_path: Path) -> None:
+    p = tmp_path / "t.csv"
+    p.write_text(" b ,a\n1, x \n\n\"q,\"\"r\",2\n")
+    rows = read_csv(p, "demand file", ["a", "b"], max_rows=10)
+    assert rows == [(1, {"b": "1", "a": "x"}), (3, {"b": 'q,"r', "a": "2"})]
+    p.write_text("a\n1\n")
+    assert read_csv(p, "demand file", ["a"], ["w"], max_rows=1) == [(1, {"a": "1"})]
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("", "is empty; expected a header a,b"),
+    ("a,c\n", "unknown column 'c'; expected a, b"),
+    ("a\n", "missing column 'b'"),
+    ("a,b,a\n", "column 'a' appears twice"),
+    ("a,b\n1\n", "row 1: 1 fields; expected 2"),
+    ("a,b\n1,2,3\n", "row 1: 3 fields; expected 2"),
+    ("a,b\n1,2\n" + "x" * 11 + ",2\n", "row 2: a is 11 characters long; at most 10"),
+    ("a,b\n" + "1,2\n" * 4, "more than 3 rows"),
+    # a field past the csv module's own limit (131072 characters), and a line of a million
+    # commas: refused before the csv module builds the row
+    ("a,b\n\"" + "1" * 200_000 + "\",2\n", "row 1: longer than 28 characters"),
+    ("," * 1_000_000 + "\n", "header: longer than 28 characters"),
+])
+def test_csv_shape_and_caps_are_one_line(tmp_path: Path, text: str, match: str) -> None:
+    p = tmp_path / "t.csv"
+    p.write_text(text)
+    with pytest.raises(InputError, match=match) as exc:
+        read_csv(p, "demand file", ["a", "b"], max_rows=3, max_field_chars=10)
+    assert one_line(exc).startswith(f"demand file {p}")

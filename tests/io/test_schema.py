@@ -87,3 +87,6 @@ def test_choices_and_lengths() -> None:
         check_shape({"name": "x" * 11}, Obj({"name": Str(max_chars=10)}), "f")
     with pytest.raises(InputError, match="xs: expected a list"):
         check_shape({"xs": [0] * 11}, Obj({"xs": List(Int(0, 1), max_items=10)}), "f")
+    with pytest.raises(InputError, match="xs: expected a list of at least 1"):
+        check_shape({"xs": []}, Obj({"xs": List(Int(0, 1), min_items=1)}), "f")
+    assert check_shape({"xs": [1]}, Obj({"xs": List(Int(0, 1), min_items=1)}), "f")

@@ -7,18 +7,20 @@ See ``README.md`` beside this file for the API and the limits.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
 import reprlib
 import stat
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
 from ..errors import InputError
-from .limits import MAX_DEPTH, MAX_SHOWN_CHARS, MAX_YAML_NODES
+from .limits import MAX_DEPTH, MAX_FIELD_CHARS, MAX_SHOWN_CHARS, MAX_YAML_NODES
 
 KB, MB, GB = 1 << 10, 1 << 20, 1 << 30
 
@@ -32,6 +34,7 @@ MAX_BYTES: dict[str, int] = {
     "regulation file": 8 * MB,
     "map image": 2 * GB,          # PGM; its pixels are also estimated against the memory budget
     "npy grid": 64 * GB,          # checked against the memory budget from its header instead
+    "lattice cache file": 64 * GB,  # likewise (geometry/freespace/cache.py)
     "SDF world": 64 * MB,
     "mesh file": 512 * MB,
     "routes file": 256 * MB,
@@ -39,6 +42,7 @@ MAX_BYTES: dict[str, int] = {
     "pairs file": 64 * MB,
     "goals file": 1 * MB,
     "demand file": 256 * MB,      # utm traffic --demand CSV
+    "vertiport file": 16 * MB,    # utm traffic --vertiports CSV
     "study file": 1 * MB,         # utm sweep STUDY.yaml
     # read back from our own folders (io/journal.py): a comparison of MAX_RUNS runs, a task
     "run log": 2 * GB,            # utm compare --out DIR/routes.jsonl
@@ -370,6 +374,101 @@ def load_json(path: str | os.PathLike[str], kind: str, max_bytes: int | None = N
     p = os.fspath(path)
     return parse_json(read_text(p, kind, max_bytes, error), _label(p, kind),
                       max_depth=max_depth, error=error)
+
+
+# ---------------------------------------------------------------------------- CSV
+class _RecordTooLong(Exception):  # noqa: N818 - internal, never escapes read_csv
+    pass
+
+
+def read_csv(path: str | os.PathLike[str], kind: str, columns: Sequence[str],
+             optional: Sequence[str] = (), *, max_rows: int,
+             max_field_chars: int = MAX_FIELD_CHARS, max_bytes: int | None = None,
+             error: ErrorType = InputError) -> list[tuple[int, dict[str, str]]]:
+    """The data rows of a CSV file whose header names every one of ``columns`` and any of
+    ``optional`` (in any order, each once): ``(row, {column: stripped text})`` per row,
+    ``row`` counting from 1 after the header; blank rows are skipped.
+
+    The file is read with :func:`read_text`. A record longer than the widest row these
+    columns allow is refused before the ``csv`` module builds it, so a line of millions of
+    commas costs nothing; so is a field of more than ``max_field_chars`` characters, a
+    row with another number of fields than the header, and more than ``max_rows`` rows.
+
+    Raises
+    ------
+    InputError (or ``error``)
+        ``"<kind> <path>: unknown column 'colour'; expected ..."``, ``"... row 3: 2
+        fields; expected 7"``, ``"... row 3: flight_id is 5000 characters long; at most
+        256"``, ``"... more than 100000 rows"``.
+    """
+    p = os.fspath(path)
+    label = _label(p, kind)
+    text = read_text(p, kind, max_bytes, error)
+    allowed = (*columns, *optional)
+    expected = ", ".join(columns) + (f" (and optionally {', '.join(optional)})"
+                                     if optional else "")
+    max_chars = len(allowed) * (max_field_chars + 3) + 2
+    fed = 0
+
+    def lines() -> Iterator[str]:
+        nonlocal fed
+        for line in io.StringIO(text, newline=""):
+            fed += len(line)
+            if fed > max_chars:
+                raise _RecordTooLong
+            yield line
+
+    reader = csv.reader(lines())
+    row = 0
+    out: list[tuple[int, dict[str, str]]] = []
+    header: list[str] | None = None
+    try:
+        for record in reader:
+            fed = 0
+            if header is None:
+                header = [h.strip() for h in record]
+                _check_header(header, columns, allowed, expected, label, error)
+                continue
+            row += 1
+            if not any(c.strip() for c in record):
+                continue
+            if len(record) != len(header):
+                raise error(f"{label} row {row}: {len(record)} fields; expected "
+                            f"{len(header)} ({', '.join(header)})")
+            fields = {}
+            for name, value in zip(header, record, strict=True):
+                value = value.strip()
+                if len(value) > max_field_chars:
+                    raise error(f"{label} row {row}: {name} is {len(value)} characters "
+                                f"long; at most {max_field_chars}")
+                fields[name] = value
+            if len(out) >= max_rows:
+                raise error(f"{label}: more than {max_rows} rows, the most it may have")
+            out.append((row, fields))
+    except _RecordTooLong:
+        where = f"row {row + 1}" if header is not None else "header"
+        raise error(f"{label} {where}: longer than {max_chars} characters, the widest row "
+                    f"of {len(allowed)} fields of at most {max_field_chars} characters"
+                    ) from None
+    except csv.Error as exc:
+        where = f"row {row + 1}" if header is not None else "header"
+        raise error(f"{label} {where}: not valid CSV ({_why(exc)})") from None
+    if header is None:
+        raise error(f"{label}: is empty; expected a header {','.join(columns)}")
+    return out
+
+
+def _check_header(header: list[str], columns: Sequence[str], allowed: Sequence[str],
+                  expected: str, label: str, error: ErrorType) -> None:
+    for h in header:
+        if h not in allowed:
+            raise error(f"{label}: unknown column {shown(h)}; expected {expected}")
+    for c in columns:
+        if c not in header:
+            raise error(f"{label}: missing column {c!r}; expected {expected}")
+    if len(set(header)) != len(header):
+        dup = next(h for h in header if header.count(h) > 1)
+        raise error(f"{label}: column {dup!r} appears twice")
 
 
 # ---------------------------------------------------------------------------- numbers

@@ -40,6 +40,10 @@ MAX_BUILDINGS = 200_000
 #: Memory (bytes) one building of a World takes, mesh and caches included (measured on
 #: boxes: ~6 KB; rounded up for cylinders and FCL objects).
 BUILDING_BYTES = 16_000
+#: Most features one geodata file (OpenStreetMap, GeoJSON, GeoParquet) may give before
+#: ``--bbox`` clips them. What lies inside the box (buildings, parts and regulated
+#: elements) is held to MAX_BUILDINGS; without a box, every feature read is.
+MAX_GEODATA_FEATURES = 1_000_000
 
 # ---------------------------------------------------------------------------- planning
 #: Planning time budget per query (s): (0, MAX_TIME_BUDGET_S]; OMPL's termination timers
@@ -57,6 +61,13 @@ MAX_FLIGHTS = 100_000
 MAX_CONFIGS = 1000
 #: Priority classes of traffic demand are integers in [0, MAX_PRIORITY].
 MAX_PRIORITY = 1000
+#: Most vertiports of one traffic demand (placed on free ground or read from a file).
+MAX_VERTIPORTS = 10_000
+#: Relative weights of vertiports lie in [MIN_WEIGHT, MAX_SUMMED]: normalised, even the
+#: smallest against the largest stays a normal float64.
+MIN_WEIGHT = 1e-12
+#: Characters of one field of a CSV file we read (a flight id, a vertiport name, a number).
+MAX_FIELD_CHARS = 256
 #: Longest traffic duration (s): a demand window, a flight's largest delay.
 MAX_DURATION_S = 1e7
 
@@ -73,8 +84,8 @@ MAX_GRID_VALUES = 1000
 MAX_REPETITIONS = 10_000
 #: Largest magnitude of a number that is summed or averaged with many others: run times
 #: (ms), route lengths and clearances (m) read back from run logs, traffic metrics, priority
-#: shares. A sum of MAX_RUNS such numbers stays finite (and far from float64's range), so
-#: a summary or a normalisation never turns into inf or NaN.
+#: shares, vertiport weights. A sum of MAX_RUNS such numbers stays finite (and far from
+#: float64's range), so a summary or a normalisation never turns into inf or NaN.
 MAX_SUMMED = 1e12
 
 # ---------------------------------------------------------------------------- simulation

@@ -139,18 +139,19 @@ class Opt(Shape):
 
 
 class List(Shape):
-    """A list of at most ``max_items`` values of shape ``item`` (exactly ``size`` if
-    given)."""
+    """A list of ``min_items`` to ``max_items`` values of shape ``item`` (exactly ``size``
+    if given)."""
 
-    def __init__(self, item: Shape, max_items: int = 1 << 24, size: int | None = None
-                 ) -> None:
-        self.item, self.max_items, self.size = item, max_items, size
+    def __init__(self, item: Shape, max_items: int = 1 << 24, size: int | None = None,
+                 min_items: int = 0) -> None:
+        self.item, self.max_items, self.size, self.min_items = item, max_items, size, min_items
         self.what = (f"a list of {size} ({item.what})" if size is not None
+                     else f"a list of at least {min_items} ({item.what})" if min_items
                      else f"a list of ({item.what})")
 
     def check(self, value: Any, at: str) -> None:
-        if not isinstance(value, list) or len(value) > self.max_items or (
-                self.size is not None and len(value) != self.size):
+        if not isinstance(value, list) or not self.min_items <= len(value) <= self.max_items \
+                or (self.size is not None and len(value) != self.size):
             raise self.fail(at, value)
         if isinstance(self.item, Anything):
             return
