@@ -66,7 +66,13 @@ def test_demand_file_with_none_and_a_rejection(tmp_path, capsys) -> None:  # typ
     (["--max-delay", "-5"], "--max-delay -5.0: expected a number of s >= 0"),
     (["--strategy", "warp"], "unknown traffic strategy 'warp'"),
     (["-o", "hover=maybe"], "'hover' of strategy 'deconflict': 'maybe' is not a boolean"),
-    (["--vertiports", "1"], "vertiports = 1: expected an integer >= 2"),
+    (["--vertiports", "1"], "--vertiports '1': expected a number of vertiports from 2 to"),
+    # a count past the cap is refused before the lattice is built or any pad is placed
+    (["--vertiports", "100000", "--vertiport-spacing", "0"],
+     "--vertiports '100000': expected a number of vertiports from 2 to 10000"),
+    # shares whose sum overflows, and a class given twice
+    (["--priorities", "0:1e308,1:1e308"], "--priorities '0:1e308,1:1e308': expected"),
+    (["--priorities", "0:0.5,0:0.5"], "each once"),
     (["--resolution", "1e-310"], "--resolution 1e-310: expected 0 (automatic) or a number"),
 ])
 def test_bad_options_exit_2_with_one_line(extra, match, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 
 from utm_toolkit.errors import InputError
+from utm_toolkit.io.limits import MAX_FLIGHTS, MAX_SUMMED, MAX_VERTIPORTS, MIN_WEIGHT
 from utm_toolkit.traffic.core import plan_traffic
 from utm_toolkit.traffic.demand import (
     DEMAND_COLUMNS,
     Demand,
     FlightRequest,
+    Vertiport,
     generate_demand,
     place_vertiports,
     read_demand,
@@ -154,3 +156,119 @@ def test_vertiport_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
     p.write_text("name,x,y\nA,0,0\nA,1,1\n")
     with pytest.raises(InputError, match="row 2: name 'A' appears twice"):
         read_vertiports(p)
+
+
+def _reference_pads(lat, n, seed, spacing):  # type: ignore[no-untyped-def]
+    """The placement rule itself: free cells in the seeded order, each kept when no kept
+    pad is closer than the spacing (every distance computed)."""
+    cells = np.argwhere(lat.column_free(-1, lat.n_levels - 1))
+    order = np.random.default_rng(seed).permutation(len(cells))
+    xs, ys = lat.cell_center(cells[order, 0], cells[order, 1])
+    kept: list[tuple[float, float]] = []
+    for x, y in zip(xs.tolist(), ys.tolist(), strict=True):
+        if all(np.hypot(px - x, py - y) >= spacing for px, py in kept):
+            kept.append((x, y))
+            if len(kept) == n:
+                break
+    return kept
+
+
+@pytest.mark.parametrize(("n", "spacing"), [(8, 40.0), (60, 13.0), (300, 2.0), (40, 0.0),
+                                            (25, 1e-6), (2000, 7.5)])
+def test_vertiport_placement_is_the_greedy_rule(world, n, spacing) -> None:  # type: ignore[no-untyped-def]
+    lat = build_lattice(world, 2.0)
+    for seed in (0, 1):
+        want = _reference_pads(lat, n, seed, spacing)
+        if len(want) < n:
+            with pytest.raises(InputError, match=f"only {len(want)} vertiports fit"):
+                place_vertiports(lat, n, seed, spacing)
+        else:
+            got = place_vertiports(lat, n, seed, spacing)
+            assert [(v.x, v.y) for v in got] == want
+
+
+def test_vertiport_counts_and_spacings_past_the_caps(world) -> None:  # type: ignore[no-untyped-def]
+    lat = build_lattice(world, 2.0)
+    for n in (100_000, MAX_VERTIPORTS + 1, 1, True, 2.5):
+        with pytest.raises(InputError, match=f"from 2 to {MAX_VERTIPORTS}"):
+            place_vertiports(lat, n, 0, 0.0)  # type: ignore[arg-type]
+    for spacing in (math.nan, math.inf, -1.0, 1e300):
+        with pytest.raises(InputError, match="vertiport spacing"):
+            place_vertiports(lat, 4, 0, spacing)
+
+
+def test_weights_and_shares_whose_sums_would_overflow_are_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    p = tmp_path / "v.csv"
+    p.write_text("name,x,y,weight\nA,0,-100,1e308\nB,0,100,1e308\n")
+    with pytest.raises(InputError, match=r"row 1: weight = '1e308': expected a number >= "
+                                         r"1e-12 and <= 1e\+12"):
+        read_vertiports(p)
+    # at the caps the normalised weights and shares are finite and every flight is drawn
+    heavy = (Vertiport("A", 0.0, -100.0, MAX_SUMMED), Vertiport("B", 0.0, 100.0, MAX_SUMMED),
+             Vertiport("C", -100.0, 0.0, MIN_WEIGHT))
+    d = generate_demand(heavy, 50, 60.0, priorities={0: MAX_SUMMED, 1: MAX_SUMMED})
+    assert len(d) == 50 and {f.priority for f in d.flights} == {0, 1}
+    for bad in ({0: 1e308, 1: 1e308}, {0: math.inf}, {0: 0.0}, {-1: 1.0}, {1001: 1.0}):
+        with pytest.raises(InputError, match="priorit"):
+            generate_demand(heavy, 5, 60.0, priorities=bad)
+    for w in (1e308, 0.0, 5e-324, math.nan):
+        with pytest.raises(InputError, match="vertiport 'A': weight"):
+            generate_demand((Vertiport("A", 0.0, -100.0, w), *heavy[1:]), 5, 60.0)
+    with pytest.raises(InputError, match="window"):
+        generate_demand(heavy, 5, 1e300)
+
+
+@pytest.mark.parametrize(("field", "value", "match"), [
+    ("flight_id", '"' + "x" * 200_000 + '"', "row 1: longer than"),  # past csv's own limit
+    ("flight_id", "x" * 257, "row 1: flight_id is 257 characters long; at most 256"),
+    ("flight_id", "", "row 1: flight_id is empty"),
+    ("start_x", "inf", "start_x = inf must be a finite number of metres"),
+    ("goal_y", "1e300", "goal_y = 1e\\+300 must be a finite number of metres"),
+    ("requested_departure_s", "1e300", "requested_departure_s = 1e\\+300 must be a finite "
+                                       "number of seconds from 0 to 1e\\+07"),
+    ("priority", "1001", "priority = '1001' must be an integer from 0 to 1000"),
+    ("priority", "-1", "priority = '-1' must be an integer from 0 to 1000"),
+    ("priority", "1e300", "priority = '1e300' must be an integer"),
+])
+def test_hostile_demand_fields_are_one_line(tmp_path, field, value, match) -> None:  # type: ignore[no-untyped-def]
+    row = dict(zip(DEMAND_COLUMNS, map(str, GOOD), strict=True), **{field: value})
+    p = tmp_path / "d.csv"
+    p.write_text(",".join(DEMAND_COLUMNS) + "\n" + ",".join(row.values()) + "\n")
+    with pytest.raises(InputError, match=match) as exc:
+        read_demand(p)
+    assert "\n" not in str(exc.value) and len(str(exc.value)) < 400
+
+
+def test_demand_files_of_the_wrong_shape(tmp_path, world) -> None:  # type: ignore[no-untyped-def]
+    p = tmp_path / "d.csv"
+    header = ",".join(DEMAND_COLUMNS) + "\n"
+    for text, match in (("", "is empty"), ("," * 1_000_000 + "\n", "header: longer than"),
+                        (header + "F1,0,0\n", "row 1: 3 fields; expected 7"),
+                        (header + "".join(f"F{i},0,-100,100,100,5,0\n"
+                                          for i in range(MAX_FLIGHTS + 1)),
+                         f"more than {MAX_FLIGHTS} rows")):
+        p.write_text(text)
+        with pytest.raises(InputError, match=match):
+            read_demand(p)
+    # a header alone is a demand of no flights: planned, nothing accepted
+    p.write_text(header)
+    d = read_demand(p)
+    assert len(d) == 0 and plan_traffic(world, d, "none").metrics["flights_requested"] == 0
+
+
+def test_vertiport_files_of_the_wrong_shape(tmp_path, world) -> None:  # type: ignore[no-untyped-def]
+    p = tmp_path / "v.csv"
+    for text, match in (("name,x,y\nA,1\nB,2,3\n", "row 1: 2 fields; expected 3"),
+                        ("name,x\nA,1\n", "missing column 'y'"),
+                        ("name,x,y\n,0,0\nB,1,1\n", "row 1: name is empty"),
+                        ("name,x,y\nA,nan,0\nB,1,1\n", "row 1: x = 'nan': expected"),
+                        ("name,x,y\n" + "".join(f"V{i},0,0\n" for i in range(10_001)),
+                         "more than 10000 rows")):
+        p.write_text(text)
+        with pytest.raises(InputError, match=match):
+            read_vertiports(p)
+    # a vertiport off the world is named, not the first flight drawn from it
+    p.write_text("name,x,y\nfar,500,500\nB,0,100\n")
+    d = generate_demand(read_vertiports(p), 4, 60.0)
+    with pytest.raises(InputError, match=r"vertiport 'far' \(500, 500\) is outside the world"):
+        plan_traffic(world, d, "none")

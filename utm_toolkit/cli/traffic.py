@@ -90,17 +90,27 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 
 def _priorities(text: str) -> dict[int, float]:
+    from ..io.limits import MAX_PRIORITY, MAX_SUMMED
+
+    def bad(_m: str = "") -> InputError:
+        return InputError(f"--priorities {shown(text)}: expected PRIORITY:SHARE,..., e.g. "
+                          f"0:0.8,1:0.2 (priorities 0..{MAX_PRIORITY}, each once; shares "
+                          f"from 0 to {MAX_SUMMED:g}, not all 0)")
+
+    if text.count(",") > MAX_PRIORITY:
+        raise bad()
     out: dict[int, float] = {}
     for part in text.split(","):
         k, sep, v = part.partition(":")
-        def bad(m: str) -> InputError:
-            return InputError(f"--priorities {shown(text)}: expected PRIORITY:SHARE,..., "
-                              "e.g. 0:0.8,1:0.2 (priorities 0..1000, shares >= 0)")
-
         if not sep:
-            raise bad("")
-        out[check_number(k, "", 0, 1000, integer=True, error=bad)] = check_number(
-            v, "", 0.0, error=bad)
+            raise bad()
+        cls = check_number(k, "", 0, MAX_PRIORITY, integer=True, error=bad)
+        if cls in out:
+            raise bad()
+        # shares are normalised by their sum, which must stay finite
+        out[cls] = check_number(v, "", 0.0, MAX_SUMMED, error=bad)
+    if not sum(out.values()) > 0:
+        raise bad()
     return out
 
 
@@ -153,11 +163,7 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
         if Path(args.vertiports).suffix.lower() == ".csv":
             ports = read_vertiports(args.vertiports)
         else:
-            try:
-                n_ports = int(args.vertiports)
-            except ValueError:
-                raise InputError(f"--vertiports {args.vertiports!r}: expected a number or a "
-                                 ".csv file") from None
+            n_ports = _vertiport_count(args.vertiports)
             lattice = build_lattice(world, args.margin, args.resolution,
                                     regulation=args.regulation)
             ports = place_vertiports(lattice, n_ports, args.seed, args.vertiport_spacing)
@@ -217,6 +223,7 @@ def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
     path, before the (slow) planning: an absurd speed or separation never reaches the
     kernels, a bad --out is found now."""
     from ..io.limits import (
+        MAX_DURATION_S,
         MAX_FLIGHTS,
         MAX_MARGIN_M,
         MAX_RESOLUTION_M,
@@ -231,10 +238,14 @@ def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
 
     check_arg(args, "flights", 1, MAX_FLIGHTS, integer=True)
     check_arg(args, "seed", 0, MAX_SEED, integer=True)
-    check_arg(args, "window", 0.0, 1e7, unit="s")
+    check_arg(args, "window", 0.0, MAX_DURATION_S, lo_open=True, unit="s")
     check_arg(args, "vertiport_spacing", 0.0, MAX_SIZE_M, unit="m")
+    if args.demand is None:
+        if Path(args.vertiports).suffix.lower() != ".csv":
+            _vertiport_count(args.vertiports)
+        _priorities(args.priorities)
     check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m")
-    check_arg(args, "max_delay", 0.0, 1e7, unit="s")
+    check_arg(args, "max_delay", 0.0, MAX_DURATION_S, unit="s")
     check_arg(args, "cruise_speed", MIN_CRUISE_SPEED_M_S, 100.0, unit="m/s")
     check_arg(args, "resolution", 0.0, MAX_RESOLUTION_M, unit="m (0: automatic)")
     if args.resolution and args.resolution < MIN_RESOLUTION_M:
@@ -255,6 +266,16 @@ def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
         if getattr(args, flag) is not None:
             check_output_file(getattr(args, flag), "--" + flag.replace("_", "-"),
                               create_parent=True)
+
+
+def _vertiport_count(text: str) -> int:
+    from ..io.limits import MAX_VERTIPORTS
+
+    n: int = check_number(text, "--vertiports", 2, MAX_VERTIPORTS, integer=True,
+                          error=lambda _m: InputError(
+                              f"--vertiports {shown(text)}: expected a number of vertiports "
+                              f"from 2 to {MAX_VERTIPORTS}, or a .csv file"))
+    return n
 
 
 def _write_vertiports(ports: Any, path: Path) -> None:

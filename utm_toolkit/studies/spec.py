@@ -36,6 +36,7 @@ from ..io.limits import (
     MAX_STUDY_RUNS,
     MAX_SUMMED,
     MAX_TIME_BUDGET_S,
+    MAX_VERTIPORTS,
     MIN_CRUISE_SPEED_M_S,
     MIN_RESOLUTION_M,
 )
@@ -596,7 +597,7 @@ class _Validator:
                 self.at = "demand.vertiports"
                 read_vertiports(ports)
             else:
-                ports = self.integer(vp, "demand.vertiports", 2, 100_000)
+                ports = self.integer(vp, "demand.vertiports", 2, MAX_VERTIPORTS)
         arrivals = self.text(dem.get("arrivals", "uniform"), "demand.arrivals")
         if arrivals not in ("uniform", "poisson"):
             raise self.fail("demand.arrivals", f"{arrivals!r}: expected uniform or poisson")

@@ -17,10 +17,8 @@ priority class per flight from given probabilities. Same seed, same demand.
 from __future__ import annotations
 
 import csv
-import io
 import math
-import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -28,8 +26,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError
-from ..io.inputs import read_text
-from ..io.limits import MAX_FLIGHTS
+from ..io.inputs import check_number, read_csv, shown
+from ..io.limits import (
+    MAX_COORD_M,
+    MAX_DURATION_S,
+    MAX_FLIGHTS,
+    MAX_PRIORITY,
+    MAX_SIZE_M,
+    MAX_SUMMED,
+    MAX_VERTIPORTS,
+    MIN_WEIGHT,
+)
 from ..io.outputs import atomic_open, check_output_file
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -57,8 +64,8 @@ class FlightRequest:
     row: int = 0
 
     def where(self) -> str:
-        return f"demand row {self.row} (flight {self.flight_id!r})" if self.row else \
-            f"flight {self.flight_id!r}"
+        return f"demand row {self.row} (flight {shown(self.flight_id)})" if self.row else \
+            f"flight {shown(self.flight_id)}"
 
 
 @dataclass(frozen=True)
@@ -85,8 +92,8 @@ class Demand:
         for k, f in enumerate(self.flights):
             row = f.row or k + 1
             if f.flight_id in seen:
-                raise InputError(f"{_src(self.source)}row {row}: flight_id {f.flight_id!r} "
-                                 f"duplicates row {seen[f.flight_id]}")
+                raise InputError(f"{_src(self.source)}row {row}: flight_id "
+                                 f"{shown(f.flight_id)} duplicates row {seen[f.flight_id]}")
             seen[f.flight_id] = row
             _check_request(f, self.source, row)
 
@@ -94,36 +101,26 @@ class Demand:
         return len(self.flights)
 
     def check_world(self, world: World) -> None:
-        """Every start and goal inside the world's ground bounds and outside buildings.
+        """Every vertiport, start and goal inside the world's ground bounds and outside
+        buildings.
 
         Raises
         ------
         InputError
-            Naming the row, the field and the building or the bounds.
+            Naming the vertiport, or the row and the field, and the building or the bounds.
         """
-        xmin, ymin, _, xmax, ymax, _ = world.bounds
-        pts = []
-        for f in self.flights:
-            for what, (x, y) in (("start", f.start), ("goal", f.goal)):
-                if not (xmin <= x <= xmax and ymin <= y <= ymax):
-                    raise InputError(
-                        f"{_src(self.source)}{f.where()}: {what} ({x:g}, {y:g}) is outside "
-                        f"the world, which covers x in [{xmin:g}, {xmax:g}] and y in "
-                        f"[{ymin:g}, {ymax:g}] m")
-                pts.append((x, y, 0.05))
-        if not world.buildings or not pts:
-            return
-        d = np.asarray(world.distance(np.asarray(pts)), dtype=float)
-        bad = np.flatnonzero(d < 0)
-        if len(bad):
-            k = int(bad[0])
+        def port(k: int) -> str:
+            return f"vertiport {shown(self.vertiports[k].name)}"
+
+        def end(k: int) -> str:
             f = self.flights[k // 2]
-            what = "start" if k % 2 == 0 else "goal"
-            x, y, _ = pts[k]
-            _, b = world.nearest((x, y, 0.05))
-            raise InputError(f"{_src(self.source)}{f.where()}: {what} ({x:g}, {y:g}) is inside "
-                             f"building {world.buildings[b].name!r}; starts and goals must be "
-                             "on free ground")
+            where = f"{_src(self.source)}row {f.row} (flight {shown(f.flight_id)})" if \
+                self.source and f.row else f.where()
+            return f"{where}: {'start' if k % 2 == 0 else 'goal'}"
+
+        _check_on_ground(world, [(v.x, v.y) for v in self.vertiports], port, "vertiports")
+        _check_on_ground(world, [xy for f in self.flights for xy in (f.start, f.goal)], end,
+                         "starts and goals")
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the demand CSV (its contract's columns)."""
@@ -142,145 +139,139 @@ def _num(v: float) -> str:
 
 
 def _src(source: str) -> str:
-    return f"demand {source!r} " if source else ""
+    """The demand file of a message (nothing for a demand not read from a file)."""
+    return "" if source in ("", "generated") else f"{_file('demand', source)} "
+
+
+def _check_on_ground(world: World, points: list[tuple[float, float]],
+                     label: Callable[[int], str], what: str) -> None:
+    """Each point inside the world's ground bounds and outside buildings; else an error
+    naming ``label(k)`` of the first that is not."""
+    xmin, ymin, _, xmax, ymax, _ = world.bounds
+    for k, (x, y) in enumerate(points):
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            raise InputError(f"{label(k)} ({x:g}, {y:g}) is outside the world, which covers "
+                             f"x in [{xmin:g}, {xmax:g}] and y in [{ymin:g}, {ymax:g}] m")
+    if not world.buildings or not points:
+        return
+    pts = np.column_stack([np.asarray(points, dtype=float), np.full(len(points), 0.05)])
+    bad = np.flatnonzero(np.asarray(world.distance(pts), dtype=float) < 0)
+    if len(bad):
+        k = int(bad[0])
+        x, y = points[k]
+        _, b = world.nearest((x, y, 0.05))
+        raise InputError(f"{label(k)} ({x:g}, {y:g}) is inside building "
+                         f"{shown(world.buildings[b].name)}; {what} must be on free ground")
+
+
+def _file(kind: str, src: str) -> str:
+    """``"demand file PATH"``, as the input layer names the file in its messages."""
+    return f"{kind} file {shown(src) if len(src) > 200 else src}"
+
+
+def _finite(v: object, lo: float, hi: float) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) \
+        and lo <= v <= hi
 
 
 def _check_request(f: FlightRequest, source: str, row: int) -> None:
-    where = f"{_src(source)}row {row} (flight {f.flight_id!r})"
-    if not f.flight_id:
+    where = f"{_src(source)}row {row} (flight {shown(f.flight_id)})"
+    if not isinstance(f.flight_id, str) or not f.flight_id:
         raise InputError(f"{_src(source)}row {row}: flight_id is empty")
     for name, v in (("start_x", f.start[0]), ("start_y", f.start[1]), ("goal_x", f.goal[0]),
                     ("goal_y", f.goal[1])):
-        if not isinstance(v, int | float) or not math.isfinite(v):
-            raise InputError(f"{where}: {name} = {v!r} must be a finite number of metres")
+        if not _finite(v, -MAX_COORD_M, MAX_COORD_M):
+            raise InputError(f"{where}: {name} = {shown(v)} must be a finite number of "
+                             f"metres from {-MAX_COORD_M:g} to {MAX_COORD_M:g}")
     t = f.requested_departure_s
-    if not isinstance(t, int | float) or not math.isfinite(t) or t < 0:
-        raise InputError(f"{where}: requested_departure_s = {t!r} must be a finite number of "
-                         "seconds >= 0")
-    if isinstance(f.priority, bool) or not isinstance(f.priority, int | np.integer):
-        raise InputError(f"{where}: priority = {f.priority!r} must be an integer")
+    if not _finite(t, 0.0, MAX_DURATION_S):
+        raise InputError(f"{where}: requested_departure_s = {shown(t)} must be a finite "
+                         f"number of seconds from 0 to {MAX_DURATION_S:g}")
+    if isinstance(f.priority, bool) or not isinstance(f.priority, int | np.integer) or \
+            not 0 <= f.priority <= MAX_PRIORITY:
+        raise InputError(f"{where}: priority = {shown(f.priority)} must be an integer from 0 "
+                         f"to {MAX_PRIORITY}")
     if math.hypot(f.goal[0] - f.start[0], f.goal[1] - f.start[1]) < 1e-6:
         raise InputError(f"{where}: goal ({f.goal[0]:g}, {f.goal[1]:g}) is the start; a "
                          "flight must go somewhere")
 
 
 def read_demand(path: str | Path) -> Demand:
-    """Read a demand CSV.
+    """Read a demand CSV through the input layer (:func:`utm_toolkit.io.inputs.read_csv`):
+    a regular file within its cap, at most :data:`~utm_toolkit.io.limits.MAX_FLIGHTS` rows
+    of fields of at most :data:`~utm_toolkit.io.limits.MAX_FIELD_CHARS` characters.
 
     Raises
     ------
     InputError
         Missing file, unknown or missing columns, or a row whose field is not a number,
-        negative or NaN departure, non-integer priority, duplicate flight id (each naming
-        the row and the field).
+        a coordinate beyond the world limits, a departure outside ``[0, MAX_DURATION_S]``,
+        a priority that is not an integer in ``[0, MAX_PRIORITY]``, a duplicate flight id
+        (each naming the row and the field).
     """
     p = Path(path)
     src = str(p)
-    if not os.path.lexists(p):
-        raise InputError(f"demand CSV {src!r} cannot be read (no such file)")
-    rows = list(csv.reader(io.StringIO(read_text(p, "demand file"), newline="")))
-    if not rows:
-        raise InputError(f"demand CSV {src!r} is empty; expected a header "
-                         f"{','.join(DEMAND_COLUMNS)}")
-    if len(rows) - 1 > MAX_FLIGHTS:
-        raise InputError(f"demand CSV {src!r}: {len(rows) - 1} rows, more than the "
-                         f"{MAX_FLIGHTS} flights a demand may have")
-    header = [h.strip() for h in rows[0]]
-    for h in header:
-        if h not in DEMAND_COLUMNS:
-            raise InputError(f"demand CSV {src!r}: unknown column {h!r}; expected "
-                             f"{', '.join(DEMAND_COLUMNS)}")
-    missing = [c for c in DEMAND_COLUMNS if c not in header]
-    if missing:
-        raise InputError(f"demand CSV {src!r}: missing column {missing[0]!r}; expected "
-                         f"{', '.join(DEMAND_COLUMNS)}")
-    if len(set(header)) != len(header):
-        dup = next(h for h in header if header.count(h) > 1)
-        raise InputError(f"demand CSV {src!r}: column {dup!r} appears twice")
-    col = {h: i for i, h in enumerate(header)}
+    rows = read_csv(p, "demand file", DEMAND_COLUMNS, max_rows=MAX_FLIGHTS)
     flights = []
-    for r, raw in enumerate(rows[1:], start=1):
-        if not any(c.strip() for c in raw):
-            continue
-        if len(raw) != len(header):
-            raise InputError(f"demand CSV {src!r} row {r}: {len(raw)} fields; expected "
-                             f"{len(header)}")
-        fid = raw[col["flight_id"]].strip()
+    for r, raw in rows:
+        fid = raw["flight_id"]
+        where = f"{_file('demand', src)} row {r} (flight {shown(fid)})"
 
-        def num(name: str, raw: list[str] = raw, r: int = r, fid: str = fid) -> float:
-            text = raw[col[name]].strip()
+        def num(name: str, raw: dict[str, str] = raw, where: str = where) -> float:
+            text = raw[name]
             try:
                 return float(text)
             except ValueError:
-                raise InputError(f"demand CSV {src!r} row {r} (flight {fid!r}): {name} = "
-                                 f"{text!r} is not a number") from None
+                raise InputError(f"{where}: {name} = {shown(text)} is not a number") from None
 
-        prio_text = raw[col["priority"]].strip()
-        try:
-            prio_f = float(prio_text)
-        except ValueError:
-            prio_f = math.nan
-        if not math.isfinite(prio_f) or prio_f != int(prio_f):
-            raise InputError(f"demand CSV {src!r} row {r} (flight {fid!r}): priority = "
-                             f"{prio_text!r} must be an integer (higher is more important)")
+        def bad_priority(_m: str, where: str = where, text: str = raw["priority"]
+                         ) -> InputError:
+            return InputError(f"{where}: priority = {shown(text)} must be an integer from 0 "
+                              f"to {MAX_PRIORITY} (higher is more important)")
+
+        prio = check_number(raw["priority"], "", 0, MAX_PRIORITY, integer=True,
+                            error=bad_priority)
         flights.append(FlightRequest(
             fid, (num("start_x"), num("start_y")), (num("goal_x"), num("goal_y")),
-            num("requested_departure_s"), int(prio_f), r))
+            num("requested_departure_s"), prio, r))
     return Demand(tuple(flights), (), src)
 
 
 def read_vertiports(path: str | Path) -> tuple[Vertiport, ...]:
-    """Read a vertiport CSV (``name, x, y`` and optionally ``weight``).
+    """Read a vertiport CSV (``name, x, y`` and optionally ``weight``) through the input
+    layer: at most :data:`~utm_toolkit.io.limits.MAX_VERTIPORTS` rows.
 
     Raises
     ------
     InputError
-        Missing file or columns, unknown columns, non-numeric or non-positive values,
-        duplicate names.
+        Missing file or columns, unknown columns, rows of another width, non-numeric
+        values, coordinates beyond the world limits, weights outside
+        ``[MIN_WEIGHT, MAX_SUMMED]``, duplicate names.
     """
     p = Path(path)
     src = str(p)
-    if not os.path.lexists(p):
-        raise InputError(f"vertiport CSV {src!r} cannot be read (no such file)")
-    rows = list(csv.reader(io.StringIO(read_text(p, "demand file"), newline="")))
-    allowed = (*VERTIPORT_COLUMNS, "weight")
-    if not rows:
-        raise InputError(f"vertiport CSV {src!r} is empty; expected a header name,x,y")
-    header = [h.strip() for h in rows[0]]
-    for h in header:
-        if h not in allowed:
-            raise InputError(f"vertiport CSV {src!r}: unknown column {h!r}; expected "
-                             f"{', '.join(allowed)}")
-    for c in VERTIPORT_COLUMNS:
-        if c not in header:
-            raise InputError(f"vertiport CSV {src!r}: missing column {c!r}")
-    col = {h: i for i, h in enumerate(header)}
+    rows = read_csv(p, "vertiport file", VERTIPORT_COLUMNS, ("weight",),
+                    max_rows=MAX_VERTIPORTS)
     out: list[Vertiport] = []
     names: set[str] = set()
-    for r, raw in enumerate(rows[1:], start=1):
-        if not any(c.strip() for c in raw):
-            continue
-        name = raw[col["name"]].strip()
+    for r, raw in rows:
+        where = f"{_file('vertiport', src)} row {r}"
+        name = raw["name"]
+        if not name:
+            raise InputError(f"{where}: name is empty")
         if name in names:
-            raise InputError(f"vertiport CSV {src!r} row {r}: name {name!r} appears twice")
+            raise InputError(f"{where}: name {shown(name)} appears twice")
         names.add(name)
         vals = {}
-        for c in ("x", "y", "weight"):
-            if c not in col:
-                continue
-            text = raw[col[c]].strip()
-            try:
-                vals[c] = float(text)
-            except ValueError:
-                raise InputError(f"vertiport CSV {src!r} row {r}: {c} = {text!r} is not a "
-                                 "number") from None
-            if not math.isfinite(vals[c]) or (c == "weight" and vals[c] <= 0):
-                raise InputError(f"vertiport CSV {src!r} row {r}: {c} = {text!r} must be "
-                                 + ("a number > 0" if c == "weight" else "finite"))
+        for c, lo, hi, unit in (("x", -MAX_COORD_M, MAX_COORD_M, "m"),
+                                ("y", -MAX_COORD_M, MAX_COORD_M, "m"),
+                                ("weight", MIN_WEIGHT, MAX_SUMMED, "")):
+            if c in raw:
+                vals[c] = check_number(raw[c], f"{where}: {c} =", lo, hi, unit=unit)
         out.append(Vertiport(name, vals["x"], vals["y"], vals.get("weight", 1.0)))
     if len(out) < 2:
-        raise InputError(f"vertiport CSV {src!r}: {len(out)} vertiport(s); a demand needs at "
-                         "least two")
+        raise InputError(f"{_file('vertiport', src)}: {len(out)} vertiport(s); a demand "
+                         "needs at least two")
     return tuple(out)
 
 
@@ -289,37 +280,89 @@ def place_vertiports(lattice: Lattice, n: int, seed: int = 0, min_spacing_m: flo
     """``n`` vertiports on free ground of the lattice (take-off column free up to the
     highest level), at least ``min_spacing_m`` apart, seeded.
 
+    The free cells are taken in a seeded random order; a cell is a pad when no earlier
+    pad is closer than the spacing. The cells closer than the spacing to each new pad are
+    marked once, so placing costs time linear in the cells of the ground, whatever
+    ``n`` and the spacing.
+
     Raises
     ------
     InputError
-        When ``n < 2`` or the world has no room for ``n`` such pads.
+        When ``n`` is not in ``[2, MAX_VERTIPORTS]``, the spacing is not a number of metres
+        in ``[0, MAX_SIZE_M]``, or the world has no room for ``n`` such pads.
     """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2:
-        raise InputError(f"vertiports = {n!r}: expected an integer >= 2")
-    spacing = float(min_spacing_m)
-    if not math.isfinite(spacing) or spacing < 0:
-        raise InputError(f"vertiport spacing {min_spacing_m!r} must be a number of metres >= 0")
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or \
+            not 2 <= n <= MAX_VERTIPORTS:
+        raise InputError(f"vertiports = {shown(n)}: expected an integer from 2 to "
+                         f"{MAX_VERTIPORTS}")
+    spacing = check_number(min_spacing_m, "vertiport spacing", 0.0, MAX_SIZE_M, unit="m")
     mask = lattice.column_free(-1, lattice.n_levels - 1)
     cells = np.argwhere(mask)
     if len(cells) == 0:
         raise InputError("the world has no free ground whose column reaches the highest "
                          "flight level; give vertiports in a file")
+    ny, nx = mask.shape
     rng = np.random.default_rng(int(seed))
     order = rng.permutation(len(cells))
-    xs, ys = lattice.cell_center(cells[order, 0], cells[order, 1])
+    iys, ixs = cells[order, 0], cells[order, 1]
+    xs, ys = lattice.cell_center(iys, ixs)
+    # near[iy, ix]: the cell is closer than the spacing to a pad already placed
+    near = np.zeros((ny, nx), dtype=bool)
+    reach = min(math.ceil(spacing / float(lattice.grid.resolution)) + 1, max(ny, nx))
     chosen: list[tuple[float, float]] = []
-    arr = np.zeros((0, 2))
-    for x, y in zip(xs.tolist(), ys.tolist(), strict=True):
-        if len(arr) and np.min(np.hypot(arr[:, 0] - x, arr[:, 1] - y)) < spacing:
+    k = 0
+    while len(chosen) < n and k < len(order):
+        # the next candidate not marked, looked for in chunks (once pads fill the ground,
+        # most candidates are marked)
+        free = np.flatnonzero(~near[iys[k:k + 1024], ixs[k:k + 1024]])
+        if not len(free):
+            k += 1024
             continue
+        k += int(free[0])
+        x, y, iy, ix = float(xs[k]), float(ys[k]), int(iys[k]), int(ixs[k])
+        k += 1
         chosen.append((x, y))
-        arr = np.asarray(chosen)
-        if len(chosen) == n:
-            break
+        if spacing > 0:
+            y0, y1 = max(iy - reach, 0), min(iy + reach + 1, ny)
+            x0, x1 = max(ix - reach, 0), min(ix + reach + 1, nx)
+            cx, cy = lattice.cell_center(np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :])
+            near[y0:y1, x0:x1] |= np.hypot(x - cx, y - cy) < spacing
     if len(chosen) < n:
         raise InputError(f"only {len(chosen)} vertiports fit on the free ground at least "
                          f"{spacing:g} m apart; {n} were asked for")
     return tuple(Vertiport(f"V{i:03d}", x, y) for i, (x, y) in enumerate(chosen))
+
+
+def _check_generator_inputs(vertiports: Sequence[Vertiport], n_flights: int,
+                            window_s: float, arrivals: str,
+                            priorities: Mapping[int, float] | None, start_s: float
+                            ) -> tuple[float, dict[int, float]]:
+    """The window (s) and the priority shares of :func:`generate_demand`, checked."""
+    if not 2 <= len(vertiports) <= MAX_VERTIPORTS:
+        raise InputError(f"{len(vertiports)} vertiport(s); a demand needs from 2 to "
+                         f"{MAX_VERTIPORTS}")
+    for v in vertiports:
+        check_number(v.weight, f"vertiport {shown(v.name)}: weight", MIN_WEIGHT, MAX_SUMMED)
+    if isinstance(n_flights, bool) or not isinstance(n_flights, int | np.integer) or \
+            not 0 <= n_flights <= MAX_FLIGHTS:
+        raise InputError(f"flights = {shown(n_flights)}: expected an integer from 0 to "
+                         f"{MAX_FLIGHTS}")
+    W = check_number(window_s, "window", 0.0, MAX_DURATION_S, lo_open=True, unit="s")
+    check_number(start_s, "start", 0.0, MAX_DURATION_S, unit="s")
+    if arrivals not in ARRIVALS:
+        raise InputError(f"arrivals {shown(arrivals)}: expected one of {', '.join(ARRIVALS)}")
+    given = dict(DEFAULT_PRIORITIES if priorities is None else priorities)
+    if not given or len(given) > MAX_PRIORITY + 1:
+        raise InputError(f"{len(given)} priority classes; expected 1 to {MAX_PRIORITY + 1}")
+    pri: dict[int, float] = {}
+    for k, share in given.items():
+        cls = check_number(k, "priority class", 0, MAX_PRIORITY, integer=True)
+        if cls in pri:
+            raise InputError(f"priority class {cls} is given twice")
+        pri[cls] = check_number(share, f"share of priority {cls}", 0.0, MAX_SUMMED)
+    if sum(pri.values()) <= 0:
+        raise InputError(f"priority shares {shown(pri)} are all zero; expected some > 0")
+    return W, pri
 
 
 def generate_demand(vertiports: Sequence[Vertiport], n_flights: int, window_s: float,
@@ -331,22 +374,15 @@ def generate_demand(vertiports: Sequence[Vertiport], n_flights: int, window_s: f
     Raises
     ------
     InputError
-        For fewer than two vertiports, a negative flight count, a window <= 0, an unknown
-        arrival process or priority probabilities that are negative or sum to zero.
+        For fewer than two or more than ``MAX_VERTIPORTS`` vertiports, or weights outside
+        ``[MIN_WEIGHT, MAX_SUMMED]``; a flight count outside ``[0, MAX_FLIGHTS]``; a window
+        or start outside ``(0, MAX_DURATION_S]``; an unknown arrival process; priority
+        classes outside ``[0, MAX_PRIORITY]`` or shares outside ``[0, MAX_SUMMED]`` or all
+        zero (weights and shares are normalised by their sums, which must stay finite).
     """
-    if len(vertiports) < 2:
-        raise InputError(f"{len(vertiports)} vertiport(s); a demand needs at least two")
-    if isinstance(n_flights, bool) or not isinstance(n_flights, int | np.integer) or n_flights < 0:
-        raise InputError(f"flights = {n_flights!r}: expected an integer >= 0")
-    W = float(window_s)
-    if not math.isfinite(W) or W <= 0:
-        raise InputError(f"window {window_s!r} must be a number of seconds > 0")
-    if arrivals not in ARRIVALS:
-        raise InputError(f"arrivals {arrivals!r}: expected one of {', '.join(ARRIVALS)}")
-    pri = dict(DEFAULT_PRIORITIES if priorities is None else priorities)
+    W, pri = _check_generator_inputs(vertiports, n_flights, window_s, arrivals, priorities,
+                                     start_s)
     pv = np.array(list(pri.values()), dtype=float)
-    if not pri or not np.all(np.isfinite(pv)) or np.any(pv < 0) or pv.sum() <= 0:
-        raise InputError(f"priority probabilities {pri!r} must be >= 0 and not all zero")
     rng = np.random.default_rng(int(seed))
     if arrivals == "uniform":
         t = np.sort(rng.uniform(0.0, W, int(n_flights)))
