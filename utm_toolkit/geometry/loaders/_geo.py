@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import WorldError
+from ...io.limits import BUILDING_BYTES, MAX_BUILDINGS, MAX_GEODATA_FEATURES, check_memory
 from ..building import Building, polygons_of
 from ..georef import Georef, parse_bbox
 from ..raster import parse_levels
@@ -98,6 +99,37 @@ def geo_options(options: LoadOptions) -> tuple[tuple[float, float, float, float]
     default = positive(options.default_height_m, DEFAULT_HEIGHT_M, "--default-height")
     levels = PAPER_LEVELS if options.levels is None else parse_levels(options.levels)
     return bbox, level, default, levels
+
+
+def check_features(n: int, src: str, options: LoadOptions) -> None:
+    """Refuse a file of ``n`` features before they are made (``n`` counted as the loader
+    reads, or from the file's own metadata): more than :data:`MAX_BUILDINGS` without
+    ``--bbox`` (each of them would be in the world), more than
+    :data:`MAX_GEODATA_FEATURES` with one (what lies inside the box is counted by
+    :func:`build_world`).
+
+    Raises
+    ------
+    WorldError
+        Naming the file, the count and what to do.
+    """
+    if options.bbox is None:
+        check_world_size(n, src, inside=False)
+    elif n > MAX_GEODATA_FEATURES:
+        raise WorldError(f"{src}: more than {MAX_GEODATA_FEATURES} features, the most one "
+                         "geodata file may give; cut it to the area first (for example "
+                         "`osmium extract --bbox` or `ogr2ogr -spat`)")
+
+
+def check_world_size(n: int, src: str, inside: bool) -> None:
+    """Refuse a world of ``n`` buildings, parts and elements (all of a file, or those
+    ``inside`` its ``--bbox``) above :data:`MAX_BUILDINGS` or the memory budget."""
+    where, hint = (" inside --bbox", "a smaller --bbox") if inside else ("", "--bbox")
+    if n > MAX_BUILDINGS:
+        raise WorldError(f"{src}: more than {MAX_BUILDINGS} buildings and elements{where}, "
+                         f"the most a world may have; load part of it with {hint}")
+    check_memory(n * BUILDING_BYTES, f"{src}: a world of at least {n} buildings and "
+                 f"elements{where}", hint=f"load part of it with {hint}")
 
 
 def _is_building(f: RawFeature) -> tuple[bool, bool]:
@@ -230,10 +262,13 @@ def build_world(features: Sequence[RawFeature], src: str, options: LoadOptions,
     counters.bump(counters.features, "ignored", len(ignored))
     counters.bump(counters.features, "buildings", sum(1 for b, _ in kinds if b))
     counters.bump(counters.features, "building_parts", sum(1 for _, p in kinds if p))
-    use = [i for i in range(len(keep)) if i not in set(ignored)]
+    dropped_now = set(ignored)
+    use = [i for i in range(len(keep)) if i not in dropped_now]
     keep = [keep[i] for i in use]
     kinds = [kinds[i] for i in use]
     matches = [matches[i] for i in use]
+    if bbox is None:  # every one is in the world: counted before any geometry is made
+        check_world_size(len(keep), src, inside=False)
     # Areas become polygons before clipping (a clipped ring is no longer closed).
     area = np.array([b or p or (m is not None and not m.lines) for (b, p), m in
                      zip(kinds, matches, strict=True)], bool)
@@ -275,6 +310,8 @@ def build_world(features: Sequence[RawFeature], src: str, options: LoadOptions,
         return np.column_stack([x, y])
 
     live = np.array([g is not None for g in geoms], bool)
+    if bbox is not None:  # what the box keeps, before it is projected and repaired
+        check_world_size(int(live.sum()), src, inside=True)
     local = np.full(len(geoms), None, dtype=object)
     if live.any():
         local[live] = shapely.transform(geoms[live], project)

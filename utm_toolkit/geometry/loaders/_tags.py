@@ -55,12 +55,20 @@ _FEET_INCHES = re.compile(r"^(\d+)\s*'\s*(\d+(?:\.\d+)?)\s*(\"|in|'')$")
 _LEVELS = re.compile(r"^\+?(\d+(?:\.\d+)?)$")
 
 
+def _as_float(v: float) -> float:
+    """``v`` as a float; inf for an integer beyond float range (a JSON value of 400 digits)."""
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf
+
+
 def parse_length(text: object) -> float | None:
     """A length tag value in metres, or None when it is not one (see the module docstring)."""
     if isinstance(text, bool) or text is None:
         return None
     if isinstance(text, int | float):
-        v = float(text)
+        v = _as_float(text)
     else:
         s = str(text).strip().lower()
         m = _METRES.match(s)
@@ -82,7 +90,7 @@ def parse_levels(text: object) -> float | None:
     if isinstance(text, bool) or text is None:
         return None
     if isinstance(text, int | float):
-        v = float(text)
+        v = _as_float(text)
     else:
         m = _LEVELS.match(str(text).strip())
         if not m:

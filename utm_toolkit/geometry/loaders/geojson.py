@@ -16,9 +16,10 @@ from __future__ import annotations
 from typing import Any
 
 from ...errors import WorldError
-from ...io.inputs import decode_text, parse_json
+from ...io.inputs import decode_text, parse_json, shown
+from ...io.schema import Obj, Opt, Str, check_shape
 from . import LoadOptions, Source
-from ._geo import RawFeature, build_world
+from ._geo import RawFeature, build_world, check_features
 from ._input import read_input
 from ._tags import Counters, match_element
 
@@ -27,6 +28,12 @@ RENAME = {"num_floors": "building:levels", "min_floor": "building:min_level",
           "levels": "building:levels"}
 _WGS84 = ("urn:ogc:def:crs:OGC:1.3:CRS84", "urn:ogc:def:crs:OGC::CRS84", "EPSG:4326",
           "urn:ogc:def:crs:EPSG::4326", "OGC:CRS84")
+#: The members of the document read before its features: checked before any is used (a
+#: ``crs`` whose ``properties`` is a number is one line, not an AttributeError).
+_DOCUMENT = Obj({"type": Str(max_chars=100)}, optional={
+    "crs": Opt(Obj({}, optional={"properties": Opt(Obj({}, optional={
+        "name": Str(max_chars=1000)}))}))})
+_POLYGONAL = ("Polygon", "MultiPolygon")
 
 
 class GeoJsonLoader:
@@ -54,28 +61,31 @@ def load_geojson(src: str, options: LoadOptions | None = None) -> Any:
     raw = read_input(src, "a GeoJSON file", "GeoJSON file")
     # GeoJSON is UTF-8 (RFC 7946); nesting is bounded (a polygon's coordinates are 4 deep).
     doc = parse_json(decode_text(raw, src, error=WorldError), src, error=WorldError)
+    options = options or LoadOptions()
     counters = Counters()
-    features = _features(doc, src, counters)
+    features = _features(doc, src, counters, options)
     if not any(f.geom.geom_type in ("Polygon", "MultiPolygon") for f in features):
         raise WorldError(f"{src}: no Polygon or MultiPolygon features (building footprints "
                          "were expected)")
-    return build_world(features, src, options or LoadOptions(), counters,
-                       what="building footprint")
+    return build_world(features, src, options, counters, what="building footprint")
 
 
-def _features(doc: Any, src: str, counters: Counters) -> list[RawFeature]:
+def _features(doc: Any, src: str, counters: Counters, options: LoadOptions
+              ) -> list[RawFeature]:
     import numpy as np
     import shapely
     import shapely.geometry
 
     if not isinstance(doc, dict) or "type" not in doc:
         raise WorldError(f"{src}: not GeoJSON (expected an object with a 'type')")
+    check_shape({k: doc[k] for k in ("type", "crs") if k in doc}, _DOCUMENT, src,
+                error=WorldError)
     crs = doc.get("crs")
-    if isinstance(crs, dict):
-        name = str((crs.get("properties") or {}).get("name", ""))
+    if crs is not None:
+        name = (crs.get("properties") or {}).get("name", "")
         if name and name not in _WGS84:
-            raise WorldError(f"{src}: crs {name!r} is not WGS84 longitude/latitude (RFC 7946 "
-                             "GeoJSON is EPSG:4326)")
+            raise WorldError(f"{src}: crs {shown(name)} is not WGS84 longitude/latitude "
+                             "(RFC 7946 GeoJSON is EPSG:4326)")
     t = doc["type"]
     if t == "FeatureCollection":
         items = doc.get("features")
@@ -87,8 +97,12 @@ def _features(doc: Any, src: str, counters: Counters) -> list[RawFeature]:
                "GeometryCollection", "MultiPoint"):
         items = [{"type": "Feature", "geometry": doc, "properties": {}}]
     else:
-        raise WorldError(f"{src}: GeoJSON type {t!r}; expected FeatureCollection, Feature or "
-                         "a geometry")
+        raise WorldError(f"{src}: GeoJSON type {shown(t)}; expected FeatureCollection, "
+                         "Feature or a geometry")
+    # Counted before any geometry is made: each polygon is a building (or an element).
+    check_features(len(items) if options.bbox is not None else sum(
+        1 for it in items if isinstance(it, dict) and isinstance(it.get("geometry"), dict)
+        and it["geometry"].get("type") in _POLYGONAL), src, options)
     out: list[RawFeature] = []
     for k, item in enumerate(items):
         if not isinstance(item, dict) or not isinstance(item.get("geometry"), dict):

@@ -14,12 +14,14 @@ replace the building that contains them, as in OpenStreetMap. ``id`` names the b
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from ...errors import WorldError
+from ...io.inputs import decode_text, parse_json, shown
+from ...io.limits import check_memory
+from ...io.schema import Anything, Map, Obj, Opt, Str, check_shape
 from . import LoadOptions, Source
-from ._geo import RawFeature, build_world
+from ._geo import RawFeature, build_world, check_features
 from ._input import read_input
 from ._tags import Counters
 
@@ -28,6 +30,13 @@ COLUMNS = {"height": "height", "min_height": "min_height", "num_floors": "buildi
            "min_floor": "building:min_level", "is_underground": "is_underground",
            "roof_height": "roof:height"}
 _WGS84_CODES = {("OGC", "CRS84"), ("EPSG", "4326"), ("OGC", "CRS84h")}
+#: The ``geo`` metadata (GeoParquet 1.x), checked before any of it is used: a column spec
+#: that is a number, or a document nested 100 000 deep, is one line.
+_GEO = Obj({"primary_column": Str(max_chars=200), "columns": Map()})
+_COLUMN = Obj({}, optional={"encoding": Str(max_chars=100), "crs": Opt(Anything())})
+#: Memory (bytes) per byte of a table's uncompressed data while it is read and turned into
+#: Python values (the Arrow table, then lists of Python objects of ~4 times its size).
+_READ_FACTOR = 5
 
 
 class GeoParquetLoader:
@@ -51,18 +60,20 @@ def _geometry_column(table: Any, src: str) -> str:
             return "geometry"
         raise WorldError(f"{src}: no geometry (no GeoParquet 'geo' metadata and no 'geometry' "
                          "column); expected GeoParquet with WKB geometries")
-    try:
-        doc = json.loads(geo)
-        col = doc["primary_column"]
-        spec = doc["columns"][col]
-    except (ValueError, KeyError, TypeError):
-        raise WorldError(f"{src}: malformed GeoParquet 'geo' metadata (expected "
-                         "primary_column and columns)") from None
+    where = f"{src}: GeoParquet 'geo' metadata"
+    doc = check_shape(parse_json(decode_text(geo, where, error=WorldError), where,
+                                 error=WorldError), _GEO, where, error=WorldError)
+    col = doc["primary_column"]
+    if col not in doc["columns"]:
+        raise WorldError(f"{where}: primary_column {shown(col)} is not in 'columns'")
+    spec = doc["columns"][col]
+    check_shape({"columns": {col: spec}}, Obj({"columns": Obj({col: _COLUMN})}), where,
+                error=WorldError)
     if col not in table.column_names:
-        raise WorldError(f"{src}: GeoParquet primary geometry column {col!r} is missing")
-    enc = str(spec.get("encoding", "WKB")).upper()
+        raise WorldError(f"{src}: GeoParquet primary geometry column {shown(col)} is missing")
+    enc = spec.get("encoding", "WKB").upper()
     if enc != "WKB":
-        raise WorldError(f"{src}: geometry encoding {enc!r} not supported; expected WKB")
+        raise WorldError(f"{src}: geometry encoding {shown(enc)} not supported; expected WKB")
     crs = spec.get("crs")
     if crs is not None:
         ident = crs.get("id") if isinstance(crs, dict) else None
@@ -70,8 +81,8 @@ def _geometry_column(table: Any, src: str) -> str:
             ident, dict) else None
         if code not in _WGS84_CODES:
             name = crs.get("name", crs) if isinstance(crs, dict) else crs
-            raise WorldError(f"{src}: geometry CRS {name!r} is not WGS84 longitude/latitude "
-                             "(OGC:CRS84)")
+            raise WorldError(f"{src}: geometry CRS {shown(name)} is not WGS84 "
+                             "longitude/latitude (OGC:CRS84)")
     return str(col)
 
 
@@ -88,12 +99,26 @@ def load_geoparquet(src: str, options: LoadOptions | None = None) -> Any:
     import pyarrow.parquet as pq
     import shapely
 
+    options = options or LoadOptions()
     raw = read_input(src, "a GeoParquet file", "GeoParquet file")
+    def unreadable(exc: BaseException) -> WorldError:
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return WorldError(f"{src}: not a readable Parquet file ({msg[:200]})")
+
+    try:
+        meta = pq.ParquetFile(pa.BufferReader(raw)).metadata
+        size = sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise unreadable(exc) from None
+    # Every row is a building or a part: counted, and the table's size estimated, from the
+    # file's footer before it is read.
+    check_features(meta.num_rows, src, options)
+    check_memory(size * _READ_FACTOR, f"{src}: reading {meta.num_rows} rows of "
+                 f"{size / 1e9:.1f} GB uncompressed", hint="load a smaller file")
     try:
         table = pq.read_table(pa.BufferReader(raw))
     except (pa.ArrowException, OSError, ValueError) as exc:
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise WorldError(f"{src}: not a readable Parquet file ({msg})") from None
+        raise unreadable(exc) from None
     col = _geometry_column(table, src)
     wkb = table.column(col).to_pylist()
     counters = Counters()
@@ -125,4 +150,4 @@ def load_geoparquet(src: str, options: LoadOptions | None = None) -> Any:
             str(klass[i]) if klass is not None and klass[i] else "yes")
         name = f"overture/{ids[i]}" if ids is not None and ids[i] is not None else f"row/{i}"
         features.append(RawFeature(name, tags, g, part=part))
-    return build_world(features, src, options or LoadOptions(), counters, what="building")
+    return build_world(features, src, options, counters, what="building")

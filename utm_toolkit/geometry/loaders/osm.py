@@ -26,15 +26,16 @@ is OpenStreetMap's, under the ODbL (``data/cities/ATTRIBUTION.md``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ...errors import WorldError
+from ...errors import ResourceError, WorldError
 from . import LoadOptions, Source
-from ._geo import RawFeature, build_world
+from ._geo import RawFeature, build_world, check_features
 from ._input import read_input
 from ._tags import KEYS, Counters
 
@@ -93,8 +94,8 @@ def load_osm(src: str, options: LoadOptions | None = None) -> Any:
     data = read_input(path, "an OpenStreetMap .osm.pbf/.osm file", "OpenStreetMap file")
     counters = Counters()
     try:
-        features = _read(data, fmt, counters)
-    except WorldError:
+        features = _read(data, fmt, counters, lambda n: check_features(n, src, options))
+    except (WorldError, ResourceError):  # ours: a cap or the memory budget
         raise
     except Exception as exc:  # libosmium reports corrupt data as RuntimeError & co
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -119,7 +120,10 @@ def _coords(w: Any) -> tuple[list[tuple[float, float]], int]:
     return out, missing
 
 
-def _read(data: bytes, fmt: str, counters: Counters) -> list[RawFeature]:
+def _read(data: bytes, fmt: str, counters: Counters, check: Callable[[int], None]
+          ) -> list[RawFeature]:
+    """The features of an OpenStreetMap file; ``check(n)`` is called as their count grows
+    (and raises to stop reading a file of too many)."""
     import osmium
 
     from ._tags import ANY_VALUE_KEYS, TAG_PAIRS, building_kinds, match_element
@@ -186,6 +190,7 @@ def _read(data: bytes, fmt: str, counters: Counters) -> list[RawFeature]:
                     member_pending[w.id] = g
 
     pair_keys = sorted({k for k, _ in TAG_PAIRS})
+    next_check = 4096
     for by_key, filters in ((True, [osmium.filter.KeyFilter(*ANY_VALUE_KEYS)]),
                             # the key filter first: it is cheaper than the tag filter and
                             # leaves it a fifth of the objects
@@ -199,6 +204,9 @@ def _read(data: bytes, fmt: str, counters: Counters) -> list[RawFeature]:
             proc = proc.handler_for_filtered(Members())
         o: Any
         for o in proc:
+            if len(features) >= next_check:
+                check(len(features))
+                next_check = len(features) + 4096
             node = o.is_node()
             if (node, o.id) in seen:
                 continue
@@ -219,6 +227,7 @@ def _read(data: bytes, fmt: str, counters: Counters) -> list[RawFeature]:
                 member_pending[o.id] = g
             features.append(RawFeature(f"way/{o.id}", tags, None))
             pending.append(g)
+    check(len(features) + len(rels))
     for f, geom in zip(features, _geometries(pending), strict=True):
         f.geom = geom
     member_lines = dict(zip(member_pending, _geometries(list(member_pending.values())),
