@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -194,3 +195,77 @@ def test_traffic_and_astar3d_share_one_lattice_and_one_file(tmp_path: Path,
                  make_planner("astar3d", cache_dir=str(tmp_path), heuristic="octile"))
         again = build_lattice(fresh, 3.0, cache_dir=str(tmp_path))
     assert r.solved and np.array_equal(again.blocked, lat_t.blocked)
+
+
+def _rewrite_header(f: Path, change) -> None:  # type: ignore[no-untyped-def]
+    """The file with its header changed by ``change(header)`` (the payload kept)."""
+    data = f.read_bytes()
+    n = int.from_bytes(data[8:16], "little")
+    header = json.loads(data[16:16 + n])
+    raw = json.dumps(change(header)).encode()
+    f.write_bytes(data[:8] + len(raw).to_bytes(8, "little") + raw + data[16 + n:])
+
+
+def test_a_fifo_in_place_of_the_file_is_refused_without_blocking(tmp_path: Path) -> None:
+    timers: list[threading.Timer] = []
+
+    def fifo(f: Path) -> None:
+        f.unlink()
+        os.mkfifo(f)
+        # if the open blocked, this writer would release it (and the test would fail)
+        timers.append(threading.Timer(30.0, lambda: open(f, "wb").close()))  # noqa: SIM115
+        timers[0].start()
+
+    try:
+        _damage_and_replan(tmp_path, fifo, "is a FIFO")
+    finally:
+        for t in timers:
+            t.cancel()
+
+
+def test_a_device_or_a_folder_in_place_of_the_file_is_refused(tmp_path: Path) -> None:
+    def devzero(f: Path) -> None:
+        f.unlink()
+        f.symlink_to("/dev/zero")
+
+    _damage_and_replan(tmp_path, devzero, "is a character device")
+    (f,) = _files(tmp_path)
+    f.unlink()
+    f.mkdir()
+    with pytest.warns(lc.CacheWarning, match="is a directory"):
+        r, _ = _plan(tmp_path)
+    assert r.solved
+
+
+@pytest.mark.parametrize(("length", "match"), [
+    ((1 << 64) - 1, "header length out of range"), ((1 << 20) + 1, "header length out of"),
+    (0, "unreadable header")])
+def test_a_header_length_out_of_range_is_not_read(tmp_path: Path, length: int,
+                                                  match: str) -> None:
+    def lie(f: Path) -> None:
+        data = f.read_bytes()
+        f.write_bytes(data[:8] + length.to_bytes(8, "little") + data[16:])
+
+    _damage_and_replan(tmp_path, lie, match)
+
+
+@pytest.mark.parametrize(("change", "match"), [
+    (lambda h: dict(h, arrays=7), "header: arrays: expected a list"),
+    (lambda h: dict(h, arrays=[dict(h["arrays"][0], shape=[10 ** 12]),
+                               *h["arrays"][1:]]), "array sizes disagree"),
+    (lambda h: dict(h, arrays=[dict(h["arrays"][0], dtype="|O"), *h["arrays"][1:]]),
+     "is not numeric"),
+    (lambda h: dict(h, arrays=[dict(h["arrays"][0], shape=-1), *h["arrays"][1:]]),
+     r"arrays\[0\].shape: expected a list"),
+    (lambda h: dict(h, data_bytes="all"), "data_bytes: expected an integer"),
+    (lambda h: dict(h, meta=[1]), "meta: expected a mapping"),
+    (lambda h: dict(h, meta=dict(h["meta"], shape=[10 ** 5] * 3)), "needs about"),
+    (lambda h: dict(h, meta=dict(h["meta"], component_margins=[])),
+     "meta.component_margins: expected a list of at least 1"),
+    (lambda h: dict(h, meta=dict(h["meta"], resolution="fine")), "meta.resolution"),
+    (lambda h: dict(h, version=True), "stale"),
+    (lambda h: dict(h, meta=dict(h["meta"], pad="x" * (1 << 20))), "header length out of"),
+])
+def test_a_header_of_the_wrong_shape_is_rebuilt(tmp_path: Path, change, match: str
+                                                ) -> None:  # type: ignore[no-untyped-def]
+    _damage_and_replan(tmp_path, lambda f: _rewrite_header(f, change), match)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import struct
 import tempfile
@@ -32,6 +33,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..._version import __version__
+from ...errors import ResourceError
+from ...io.inputs import open_file, parse_json, shown
+from ...io.limits import (
+    MAX_COORD_M,
+    MAX_LEVELS,
+    MAX_MARGIN_M,
+    MAX_RESOLUTION_M,
+    MIN_RESOLUTION_M,
+    check_memory,
+)
+from ...io.schema import Bool, Int, List, Num, Obj, Str, check_shape
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..world import World
@@ -44,6 +56,26 @@ MIN_NODES = 4_000_000
 #: Files kept per cache directory, least recently used first out.
 MAX_FILES = 8
 _LEN = struct.Struct("<Q")
+#: Largest header read back (bytes); a real one is a few kB.
+MAX_HEADER_BYTES = 1 << 20
+#: What a lattice's meta holds (each key checked when present).
+_META = Obj({}, optional={
+    "shape": List(Int(1, 1 << 32), size=3), "resolution": Num(MIN_RESOLUTION_M,
+                                                              MAX_RESOLUTION_M),
+    "origin": List(Num(-MAX_COORD_M, MAX_COORD_M), min_items=2, max_items=3),
+    "levels": List(Num(-MAX_COORD_M, MAX_COORD_M), min_items=1, max_items=MAX_LEVELS),
+    "source": Str(max_chars=1 << 16), "vertical": Str(max_chars=100),
+    "reduce_factor": Int(1, 1 << 20),
+    "reduce_padding": List(Int(-(1 << 20), 1 << 20), size=2),
+    "certified": Bool(), "margin_m": Num(0.0, MAX_MARGIN_M),
+    "paper_inflation": Int(-1, 1 << 20),  # -1: the margin protocol
+    "component_margins": List(Num(0.0, MAX_MARGIN_M), min_items=1, max_items=1 << 16)})
+#: The header's fields after the version, the code and the key, checked before any is used.
+_ARRAYS = Obj({"arrays": List(Obj({"name": Str(max_chars=200), "dtype": Str(max_chars=32),
+                                   "shape": List(Int(0, 1 << 48), max_items=8),
+                                   "offset": Int(0, 1 << 56), "nbytes": Int(0, 1 << 56),
+                                   "crc32": Int(0, (1 << 32) - 1)}), max_items=256),
+               "data_bytes": Int(0, 1 << 56)}, optional={"meta": _META})
 
 
 #: The modules whose code decides what a prepared lattice holds: a change to any of them makes
@@ -192,16 +224,9 @@ def _evict(directory: Path, keep: Path) -> None:
 def load(path: Path, fields: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
     """The arrays and meta stored at ``path`` under exactly the key ``fields``; None when
     there is no such file. A stale, truncated or corrupt file gives a warning and None."""
-    try:
-        f = open(path, "rb")  # noqa: SIM115 - closed below
-    except FileNotFoundError:
+    if not os.path.lexists(path):
         return None
-    except OSError as e:
-        warnings.warn(f"lattice cache {path}: cannot read ({e.strerror or e}); rebuilding",
-                      CacheWarning, stacklevel=3)
-        return None
-    with f:
-        why = _check(f, path, fields)
+    why = _read_checked(path, fields)
     if isinstance(why, str):
         warnings.warn(f"lattice cache {path.name}: {why}; rebuilding it", CacheWarning,
                       stacklevel=3)
@@ -211,6 +236,57 @@ def load(path: Path, fields: dict[str, Any]) -> tuple[dict[str, np.ndarray], dic
     return why
 
 
+class _Unusable(Exception):  # noqa: N818 - internal, becomes a warning
+    pass
+
+
+def _read_checked(path: Path, fields: dict[str, Any]
+                  ) -> str | tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """:func:`_check` on ``path`` opened through the input layer: a FIFO, a device (a
+    link to ``/dev/zero``) or a folder is refused before anything is read, so a cache
+    file can neither block the open nor be read without end."""
+    try:
+        with open_file(path, "lattice cache file", error=_Unusable) as f:
+            return _check(f, path, fields)
+    except _Unusable as e:
+        return str(e).removeprefix(f"lattice cache file {path}: ")
+    except OSError as e:
+        return f"cannot be read ({e.strerror or e})"
+
+
+def _layout_problem(header: dict[str, Any], size: int, start: int) -> str | None:
+    """Why the arrays the header describes are not the file's bytes, or do not fit the
+    memory budget (None when they are and do); checked before anything is allocated."""
+    try:
+        check_shape(header, _ARRAYS, "header", error=_Unusable)
+    except _Unusable as e:
+        return f"{e} (corrupt)"
+    data_bytes = header["data_bytes"]
+    if size != start + data_bytes:
+        return f"{size} bytes, expected {start + data_bytes} (truncated)"
+    offset = 0
+    for entry in header["arrays"]:
+        try:
+            dt = np.dtype(entry["dtype"])
+        except (TypeError, ValueError):
+            return f"array {shown(entry['name'])}: unknown dtype (corrupt)"
+        if dt.kind not in "biuf" or dt.hasobject:
+            return f"array {shown(entry['name'])}: dtype {dt} is not numeric (corrupt)"
+        if entry["offset"] != offset or \
+                math.prod(entry["shape"]) * dt.itemsize != entry["nbytes"]:
+            return "array sizes disagree (corrupt)"
+        offset += entry["nbytes"]
+    if offset != data_bytes:
+        return "array sizes disagree (corrupt)"
+    # the grid the meta describes is unpacked from the arrays: its cells count too
+    cells = math.prod(header.get("meta", {}).get("shape", ()))
+    try:
+        check_memory(data_bytes + 2 * cells, "reading the lattice cache file")
+    except ResourceError as e:
+        return str(e)
+    return None
+
+
 def _check(f: Any, path: Path, fields: dict[str, Any]
            ) -> str | tuple[dict[str, np.ndarray], dict[str, Any]]:
     size = os.fstat(f.fileno()).st_size
@@ -218,26 +294,30 @@ def _check(f: Any, path: Path, fields: dict[str, Any]
     if len(head) < len(MAGIC) + _LEN.size or head[:len(MAGIC)] != MAGIC:
         return "not a lattice cache file (corrupt)"
     (n,) = _LEN.unpack(head[len(MAGIC):])
-    if n > 1 << 24:
+    if n > min(MAX_HEADER_BYTES, size):
         return "header length out of range (corrupt)"
     raw = f.read(n)
     try:
-        header = json.loads(raw)
-        entries = header["arrays"]
-        data_bytes = int(header["data_bytes"])
-    except (ValueError, KeyError, TypeError):
+        header = parse_json(raw.decode("utf-8"), "header", error=_Unusable)
+    except (_Unusable, UnicodeDecodeError):
         return "unreadable header (corrupt or truncated)"
-    if header.get("version") != FORMAT_VERSION or header.get("code") != code_digest():
-        return (f"written by format {header.get('version')} / code {header.get('code')} "
-                f"(stale: this is format {FORMAT_VERSION} / {code_digest()})")
+    if not isinstance(header, dict):
+        return "unreadable header (corrupt or truncated)"
+    version = header.get("version")
+    if type(version) is not int or version != FORMAT_VERSION or \
+            header.get("code") != code_digest():
+        return (f"written by format {shown(header.get('version'))} / code "
+                f"{shown(header.get('code'))} (stale: this is format {FORMAT_VERSION} / "
+                f"{code_digest()})")
     if header.get("key") != key_text(fields):
         return "another world or other settings (stale)"
     start = len(MAGIC) + _LEN.size + n
-    if size != start + data_bytes:
-        return f"{size} bytes, expected {start + data_bytes} (truncated)"
+    why = _layout_problem(header, size, start)
+    if why is not None:
+        return why
     out: dict[str, np.ndarray] = {}
     try:
-        for e in entries:
+        for e in header["arrays"]:
             a = np.empty(tuple(e["shape"]), np.dtype(e["dtype"]))
             if a.nbytes != e["nbytes"]:
                 return "array sizes disagree (corrupt)"
