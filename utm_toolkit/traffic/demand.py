@@ -4,7 +4,12 @@ A demand file (``--demand CSV``) has exactly the columns
 ``flight_id, start_x, start_y, goal_x, goal_y, requested_departure_s, priority`` (x, y in
 the world frame, m; starts and goals on the ground; departure in s from the scenario start;
 a higher ``priority`` is more important). A vertiport file has ``name, x, y`` and an
-optional ``weight`` (relative share of origins and destinations).
+optional ``weight`` (relative share of origins and destinations). Both are read through
+the input layer and held to :mod:`utm_toolkit.io.limits` before any flight is made:
+``MAX_FLIGHTS`` rows and ``MAX_VERTIPORTS`` vertiports, fields of at most
+``MAX_FIELD_CHARS`` characters, coordinates within ``MAX_COORD_M``, departures within
+``MAX_DURATION_S``, priorities in ``[0, MAX_PRIORITY]``, weights in ``[MIN_WEIGHT,
+MAX_SUMMED]`` (so that their sum, which normalises them, stays finite).
 
 The generator places vertiports on free ground (cells whose take-off column to the highest
 flight level keeps the margin, at least ``min_spacing_m`` apart), draws departures over a
@@ -115,7 +120,7 @@ class Demand:
         def end(k: int) -> str:
             f = self.flights[k // 2]
             where = f"{_src(self.source)}row {f.row} (flight {shown(f.flight_id)})" if \
-                self.source and f.row else f.where()
+                _src(self.source) and f.row else f.where()
             return f"{where}: {'start' if k % 2 == 0 else 'goal'}"
 
         _check_on_ground(world, [(v.x, v.y) for v in self.vertiports], port, "vertiports")
