@@ -12,14 +12,21 @@ Groups (``case["group"]``): ``map_yaml``, ``map_file``, ``levels``, ``study``, `
 ``pairs``, ``vehicle``, ``regulation``, ``output``, ``signal``, ``geodata`` (OpenStreetMap,
 GeoJSON, GeoParquet), ``export`` (world export, plan --geojson), ``traffic``; and
 ``study_caps`` (study files past a cap), ``compare_folder`` and ``study_folder`` (folders
-read back on ``--resume``/``--out``, damaged by class) and ``engine`` (loopback servers that
-are not Dask schedulers).
+read back on ``--resume``/``--out``, damaged by class), ``engine`` (loopback servers that
+are not Dask schedulers), ``traffic_inputs`` (demand and vertiport CSVs and values, by
+field and class), ``geodata_meta`` (GeoJSON and GeoParquet metadata of the wrong type and
+nesting, files of more buildings than a world may have) and ``lattice_cache`` (lattice
+cache files damaged by class, read back by ``utm plan`` and ``utm traffic``).
+
+Most input files are written by :func:`build`; the few that are large (the damaged copies
+of a lattice cache) are written by :func:`prepare` for the cases that run.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import random
 import shutil
@@ -183,12 +190,20 @@ class _Builder:
             fh.truncate(size)
         return p
 
-    def add(self, group: str, argv: list[str], expect: tuple[int, ...] = (0, 2), **kw: Any
-            ) -> None:
+    def add(self, group: str, argv: list[str], expect: tuple[int, ...] = (0, 2),
+            prepare: Callable[[], Any] | None = None, **kw: Any) -> None:
+        """A case; ``prepare`` writes its files when it is selected to run (:func:`prepare`),
+        for inputs too large to write for every case of the corpus."""
         self.n += 1
         cid = f"{self.n:04d}-{group}"
         self.cases.append({"id": cid, "group": group, "argv": [str(a) for a in argv],
                            "expect": list(expect), **kw})
+        if prepare is not None:
+            _PREPARE[cid] = prepare
+
+
+#: Case id -> what writes its files (see :meth:`_Builder.add`), for the last :func:`build`.
+_PREPARE: dict[str, Callable[[], Any]] = {}
 
 
 def _refused(name: str, *refused: str) -> tuple[int, ...]:
@@ -924,6 +939,175 @@ def _geodata_cases(b: _Builder) -> None:
         b.add("geodata", ["world", "info", "helsinki", f"--bbox={v}"], timeout_s=60.0)
 
 
+_DEEP = "[" * 100_000 + "]" * 100_000
+#: Values of the wrong type or size, by class, for any JSON member.
+_JSON_VALUES: dict[str, Any] = {
+    "number": 7, "float": 1.5, "string": "abc", "list": [1, 2], "empty_list": [],
+    "mapping": {"a": 1}, "empty_mapping": {}, "null": None, "true": True,
+    "long_string": "x" * 100_000, "digits": 10 ** 4000, "nested": [[[[[[[[1]]]]]]]],
+}
+
+
+def _json_text(doc: Any, deep: bool = False) -> str:
+    """``doc`` as JSON; with ``deep``, its ``"@DEEP@"`` member nested 100 000 deep."""
+    text = json.dumps(doc)
+    return text.replace('"@DEEP@"', _DEEP) if deep else text
+
+
+def _geoparquet(path: Path, geo: bytes | None, columns: dict[str, Any] | None = None,
+                n: int = 1, spread: float = 2e-4) -> Path:
+    """A GeoParquet file of ``n`` small boxes near (60 N, 25 E) ``spread`` degrees apart,
+    with the raw ``geo`` metadata given (None: none)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import shapely
+
+    k = np.arange(n)
+    x0 = 25.0 + (k % 1000) * spread
+    y0 = 60.0 + (k // 1000) * spread
+    boxes = shapely.box(x0, y0, x0 + spread / 3, y0 + spread / 3)
+    cols: dict[str, Any] = {"id": [f"b{i}" for i in range(n)],
+                            "geometry": list(shapely.to_wkb(boxes)), "height": [12.0] * n}
+    cols.update(columns or {})
+    table = pa.table(cols)
+    if geo is not None:
+        table = table.replace_schema_metadata({b"geo": geo})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(table, path)
+    return path
+
+
+def _geodata_meta_cases(b: _Builder) -> None:
+    """Geodata whose metadata has the wrong type, size or nesting, by class: a GeoJSON
+    ``crs``, ``type``, ``features``, feature and property members of each wrong kind; a
+    GeoParquet ``geo`` document, its primary column, column spec, encoding and CRS of each
+    wrong kind (and 100 000 deep); columns of unexpected types; and files of more buildings
+    than a world may have (GeoJSON, GeoParquet, OpenStreetMap), with and without --bbox.
+    Each ends in exit 0 or a one-line error, in seconds."""
+    ring = _lonlat_ring(0, 0, 20, 10)
+    feat = _feature({"height": 15}, ring)
+    fc = {"type": "FeatureCollection", "features": [feat]}
+    docs: dict[str, str] = {}
+
+    def put_doc(name: str, doc: Any, deep: bool = False) -> None:
+        docs[name] = _json_text(doc, deep)
+
+    for name, v in [*_JSON_VALUES.items(), ("deep", "@DEEP@")]:
+        deep = name == "deep"
+        put_doc(f"crs_{name}", dict(fc, crs=v), deep)
+        put_doc(f"crs_properties_{name}", dict(fc, crs={"type": "name", "properties": v}), deep)
+        put_doc(f"crs_name_{name}", dict(fc, crs={"type": "name", "properties": {"name": v}}),
+                deep)
+        put_doc(f"type_{name}", dict(fc, type=v), deep)
+        put_doc(f"features_{name}", dict(fc, features=v), deep)
+        put_doc(f"feature_{name}", dict(fc, features=[v, feat]), deep)
+        put_doc(f"properties_{name}", dict(fc, features=[dict(feat, properties=v)]), deep)
+        put_doc(f"geometry_{name}", dict(fc, features=[dict(feat, geometry=v), feat]), deep)
+        put_doc(f"geometry_type_{name}", dict(fc, features=[dict(feat, geometry={
+            "type": v, "coordinates": [ring]}), feat]), deep)
+        put_doc(f"coordinates_{name}", dict(fc, features=[dict(feat, geometry={
+            "type": "Polygon", "coordinates": v}), feat]), deep)
+        for key in ("height", "building:levels", "min_height", "utm:kinds", "utm:zone",
+                    "@id", "building"):
+            put_doc(f"prop_{key}_{name}", dict(fc, features=[_feature({key: v}, ring)]), deep)
+        put_doc(f"id_{name}", dict(fc, features=[dict(feat, id=v)]), deep)
+    put_doc("crs_projected", dict(fc, crs={"type": "name", "properties": {
+        "name": "EPSG:3857"}}))
+    put_doc("crs_link", dict(fc, crs={"type": "link", "properties": {"href": "x"}}))
+    put_doc("kinds_unknown", dict(fc, features=[_feature({"utm:kinds": ["warp_core"]},
+                                                        ring)]))
+    put_doc("kinds_zone", dict(fc, features=[_feature({"utm:kinds": ["building"],
+                                                       "utm:zone": True}, ring)]))
+    for name, text in docs.items():
+        p = b.put(f"geodata_meta/{name}.geojson", text)
+        b.add("geodata_meta", ["world", "info", str(p)], timeout_s=60.0)
+    # more buildings than a world may have: refused before any geometry is made
+    many = 200_001
+    k = np.arange(many)
+    xs, ys = 25.0 + (k % 1000) * 2e-4, 60.0 + (k // 1000) * 1e-4
+    with open(b.files / "geodata_meta" / "many.geojson", "w") as fh:
+        fh.write('{"type": "FeatureCollection", "features": [')
+        fh.write(",".join(
+            f'{{"type": "Feature", "properties": {{}}, "geometry": {{"type": "Polygon", '
+            f'"coordinates": [[[{x:.6f}, {y:.6f}], [{x + 5e-5:.6f}, {y:.6f}], '
+            f'[{x + 5e-5:.6f}, {y + 5e-5:.6f}], [{x:.6f}, {y:.6f}]]]}}}}'
+            for x, y in zip(xs.tolist(), ys.tolist(), strict=True)))
+        fh.write("]}")
+    many_gj = b.files / "geodata_meta" / "many.geojson"
+    many_pq = _geoparquet(b.files / "geodata_meta" / "many.parquet", None, n=300_000)
+    with open(b.files / "geodata_meta" / "many.osm", "w") as fh:
+        fh.write("<?xml version='1.0'?><osm version='0.6'>")
+        fh.write("".join(f'<node id="{i + 1}" version="1" lat="{y:.7f}" lon="{x:.7f}">'
+                         '<tag k="building" v="yes"/></node>'
+                         for i, (x, y) in enumerate(zip(xs.tolist(), ys.tolist(),
+                                                        strict=True))))
+        fh.write("</osm>")
+    many_osm = b.files / "geodata_meta" / "many.osm"
+    for p in (many_gj, many_pq, many_osm):
+        b.add("geodata_meta", ["world", "info", str(p)], expect=(2,), timeout_s=60.0)
+        b.add("geodata_meta", ["plan", "--world", str(p), "--start", "0,0,0", "--goal",
+                               "50,50,0", "--time-budget", "1"], expect=(2,), timeout_s=60.0)
+        # a box around a few hundred of them loads
+        b.add("geodata_meta", ["world", "info", str(p), "--bbox", "25.0,60.0,25.004,60.002"],
+              expect=(0,), timeout_s=60.0)
+    # GeoParquet 'geo' metadata by class
+    good = {"version": "1.0.0", "primary_column": "geometry",
+            "columns": {"geometry": {"encoding": "WKB", "geometry_types": ["Polygon"]}}}
+    geos: dict[str, bytes | None] = {"none": None, "ok": json.dumps(good).encode(),
+                                     "not_json": b"{nope", "latin1": b'{"x": "\xe9"}',
+                                     "deep": _DEEP.encode(), "empty": b"",
+                                     "nan": b'{"primary_column": NaN}'}
+    for name, v in [*_JSON_VALUES.items(), ("deep", "@DEEP@")]:
+        def geo(doc: Any, deep: bool = name == "deep") -> bytes:
+            return _json_text(doc, deep).encode()
+        geos[f"top_{name}"] = geo(v)
+        geos[f"primary_{name}"] = geo(dict(good, primary_column=v))
+        geos[f"columns_{name}"] = geo(dict(good, columns=v))
+        geos[f"spec_{name}"] = geo(dict(good, columns={"geometry": v}))
+        geos[f"encoding_{name}"] = geo(dict(good, columns={"geometry": {"encoding": v}}))
+        geos[f"crs_{name}"] = geo(dict(good, columns={"geometry": {"crs": v}}))
+        geos[f"crs_id_{name}"] = geo(dict(good, columns={"geometry": {"crs": {"id": v}}}))
+        geos[f"crs_code_{name}"] = geo(dict(good, columns={"geometry": {"crs": {
+            "id": {"authority": v, "code": v}, "name": v}}}))
+    geos |= {"no_primary": json.dumps({"columns": good["columns"]}).encode(),
+             "no_columns": json.dumps({"primary_column": "geometry"}).encode(),
+             "primary_elsewhere": json.dumps(dict(good, primary_column="other")).encode(),
+             "primary_not_in_table": json.dumps(dict(good, primary_column="g2", columns={
+                 "g2": {"encoding": "WKB"}})).encode(),
+             "primary_height": json.dumps(dict(good, primary_column="height", columns={
+                 "height": {"encoding": "WKB"}})).encode(),
+             "wkt": json.dumps(dict(good, columns={"geometry": {"encoding": "WKT"}})).encode(),
+             "crs_projected": json.dumps(dict(good, columns={"geometry": {"crs": {
+                 "id": {"authority": "EPSG", "code": 3857}}}})).encode()}
+    for name, g in geos.items():
+        p = _geoparquet(b.files / "geodata_meta" / f"geo_{name}.parquet", g)
+        b.add("geodata_meta", ["world", "info", str(p)], timeout_s=60.0)
+    # columns of unexpected types
+    import pyarrow as pa
+
+    cols: dict[str, dict[str, Any]] = {
+        "height_text": {"height": ["tall"]}, "height_list": {"height": [[1.0, 2.0]]},
+        "height_bool": {"height": [True]}, "height_int_max": {"height": [2**63 - 1]},
+        "height_inf": {"height": [float("inf")]}, "height_nan": {"height": [float("nan")]},
+        "height_binary": {"height": [b"\x00\x01"]}, "height_struct": {"height": [{"a": 1}]},
+        "id_binary": {"id": [b"\xff"]}, "id_long": {"id": ["i" * 100_000]},
+        "id_null": {"id": pa.array([None], pa.string())},
+        "class_int": {"class": [5]}, "class_list": {"class": [["a"]]},
+        "building_id_int": {"building_id": [3]}, "underground_text": {"is_underground": ["yes"]},
+        "num_floors_huge": {"num_floors": [10**18]}, "num_floors_neg": {"num_floors": [-5]},
+        "min_height_over": {"min_height": [1e300]}, "geometry_int": {"geometry": [5]},
+        "geometry_text": {"geometry": ["POLYGON((0 0, 1 0, 1 1, 0 0))"]},
+        "geometry_null": {"geometry": pa.array([None], pa.binary())},
+        "geometry_projected": {"geometry": [bytes.fromhex(
+            "0103000000010000000400000000000000000000000000000000000000000000000088c34000"
+            "00000000000000000000000088c34000000000000088c340000000000000000000000000000000"
+            "00")]},
+    }
+    for name, c in cols.items():
+        p = _geoparquet(b.files / "geodata_meta" / f"col_{name}.parquet", None, c)
+        b.add("geodata_meta", ["world", "info", str(p)], timeout_s=60.0)
+
+
 def _export_cases(b: _Builder) -> None:
     a_dir = b.files / "exp_dir"
     a_dir.mkdir(exist_ok=True)
@@ -994,6 +1178,141 @@ def _traffic_cases(b: _Builder) -> None:
     for fsize in (3000, 200_000):
         b.add("traffic", [*base, "--out", "fault"], expect=(2,) if fsize < 10_000 else (0, 2),
               timeout_s=60.0, fsize=fsize, post="fault")
+
+
+#: A valid demand row on ``city:1`` (two street corners), by column.
+_DEMAND_ROW = {"flight_id": "f1", "start_x": "-96", "start_y": "-96", "goal_x": "96",
+               "goal_y": "96", "requested_departure_s": "0", "priority": "0"}
+#: Hostile CSV fields, by class (numbers past every limit, long text, CSV quoting).
+_CSV_FIELDS = {
+    "nan": "nan", "inf": "inf", "ninf": "-inf", "huge": "1e300", "nhuge": "-1e300",
+    "max": "1e308", "over": "1e400", "tiny": "1e-310", "digits200": "1" * 200,
+    "digits300": "1" * 300, "empty": "", "words": "abc", "hex": "0x10", "spaces": " 5 ",
+    "negzero": "-0", "bigint": "99999999999999999999", "past_world": "1e6",
+    "past_duration": "10000001", "neg": "-1", "half": "0.5", "prio_max": "1000",
+    "prio_over": "1001", "quoted_newline": '"1\n2"', "quoted_comma": '"1,2"',
+    "field_limit": '"' + "1" * 200_000 + '"', "at_cap": "1" * 256, "past_cap": "1" * 257,
+    "unicode": "\u00fc\u4e2d", "quote": '"a""b"', "unclosed": '"abc',
+}
+
+
+def _csv(header: list[str], rows: list[list[str]]) -> str:
+    return "".join(",".join(r) + "\n" for r in [header, *rows])
+
+
+def _traffic_input_cases(b: _Builder) -> None:
+    """`utm traffic` on demand and vertiport CSV files and values made wrong by class:
+    every field of every column set to each hostile value, files of the wrong shape (ragged,
+    missing, extra or repeated columns, blank, one field of a million commas, more rows than
+    the caps), duplicate ids and names, weights and priority shares whose sums overflow,
+    vertiport counts and spacings past the caps, absurd windows. Each ends in exit 0 or a
+    one-line error, in seconds."""
+    cols = list(_DEMAND_ROW)
+    row = list(_DEMAND_ROW.values())
+    demands: dict[str, str | bytes] = {}
+    for c in cols:
+        for name, v in _CSV_FIELDS.items():
+            demands[f"{c}_{name}"] = _csv(cols, [[v if k == c else x
+                                                  for k, x in _DEMAND_ROW.items()]])
+    other = dict(_DEMAND_ROW, flight_id="f2", start_x="96", goal_x="-96")
+    demands |= {
+        "header_only": _csv(cols, []), "blank_rows": _csv(cols, [[""] * 7, row]) + "\n\n",
+        "only_blank": _csv(cols, [[""] * 7]) + "\n" * 100,
+        "dup_ids": _csv(cols, [row, row]),
+        "dup_far": _csv(cols, [row] + [[f"g{i}", *row[1:]] for i in range(500)] + [row]),
+        "dup_column": _csv([*cols, "priority"], [[*row, "0"]]),
+        "missing_column": _csv(cols[:-1], [row[:-1]]), "extra_column": _csv(
+            [*cols, "colour"], [[*row, "red"]]),
+        "reordered": _csv(cols[::-1], [row[::-1]]), "short_row": _csv(cols, [row[:3]]),
+        "long_row": _csv(cols, [[*row, "x", "y"]]), "ragged": _csv(cols, [row, row[:5],
+                                                                          [*other.values()]]),
+        "commas": "," * 1_000_000 + "\n", "header_commas": ",".join(cols) + "," * 100_000
+        + "\n", "many_columns": _csv([f"c{i}" for i in range(5000)], []),
+        "one_long_field": _csv(cols, [["x" * 5_000_000, *row[1:]]]),
+        "crlf": _csv(cols, [row]).replace("\n", "\r\n"),
+        "cr_only": _csv(cols, [row]).replace("\n", "\r"),
+        "bom": "\ufeff" + _csv(cols, [row]), "same_start_goal": _csv(
+            cols, [[*row[:3], "-96", "-96", *row[5:]]]),
+        "in_building": _csv(cols, [["f1", "0", "0", *row[3:]]]),
+        "past_world": _csv(cols, [["f1", "500", "500", *row[3:]]]),
+        "too_many": _csv(cols, [[f"f{i}", *row[1:5], str(i % 900), "0"]
+                                for i in range(100_001)]),
+        "max_rows_ok": _csv(cols, [[f"f{i}", *row[1:]] for i in range(3)]),
+        "quoted_header": _csv([f'"{c}"' for c in cols], [row]),
+        "padded_header": _csv([f" {c} " for c in cols], [row]),
+        "nul": _csv(cols, [row]) + "\x00",
+    }
+    for name, content in demands.items():
+        p = b.put(f"traffic_inputs/demand_{name}.csv", content)
+        b.add("traffic_inputs", ["traffic", "--world", "city:1", "--demand", str(p),
+                                 "--strategy", "none"], timeout_s=60.0)
+    ports = {"name": "A", "x": "-96", "y": "-96", "weight": "1"}
+    pcols = list(ports)
+    second = ["B", "96", "96", "1"]
+    files: dict[str, str | bytes] = {}
+    for c in pcols:
+        for name, v in _CSV_FIELDS.items():
+            files[f"{c}_{name}"] = _csv(pcols, [[v if k == c else x for k, x in ports.items()],
+                                                second])
+    for name, w in {"sum_overflow": "1e308", "cap": "1e12", "past_cap": "1e13",
+                    "min": "1e-12", "past_min": "1e-13", "subnormal": "5e-324",
+                    "zero": "0"}.items():
+        files[f"weights_{name}"] = _csv(pcols, [["A", "-96", "-96", w], ["B", "96", "96", w],
+                                                ["C", "-96", "96", "1"]])
+    files |= {
+        "no_weight": _csv(pcols[:3], [["A", "-96", "-96"], ["B", "96", "96"]]),
+        "one": _csv(pcols, [["A", "-96", "-96", "1"]]), "header_only": _csv(pcols, []),
+        "empty": "", "dup_names": _csv(pcols, [["A", "-96", "-96", "1"], ["A", "96", "96",
+                                                                          "1"]]),
+        "empty_name": _csv(pcols, [["", "-96", "-96", "1"], second]),
+        "short_row": _csv(pcols, [["A", "1"], second]), "long_row": _csv(
+            pcols, [["A", "-96", "-96", "1", "x"], second]),
+        "missing_y": _csv(["name", "x"], [["A", "1"], ["B", "2"]]),
+        "extra_column": _csv([*pcols, "height"], [["A", "1", "1", "1", "3"]]),
+        "commas": "name,x,y\n" + "," * 1_000_000 + "\n",
+        "too_many": _csv(pcols[:3], [[f"V{i}", str(-96 + i % 190), "-96"]
+                                     for i in range(10_001)]),
+        "at_cap_max_weights": _csv(pcols, [[f"V{i}", str(-96 + i % 190), str(-96 + 2 * (
+            i // 190) % 190), "1e12"] for i in range(10_000)]),
+        "outside_world": _csv(pcols, [["A", "500", "500", "1"], second]),
+        "in_building": _csv(pcols, [["A", "0", "0", "1"], second]),
+        "utf16": _csv(pcols, [["A", "-96", "-96", "1"], second]).encode("utf-16"),
+    }
+    for name, content in files.items():
+        p = b.put(f"traffic_inputs/ports_{name}.csv", content)
+        b.add("traffic_inputs", ["traffic", "--world", "city:1", "--vertiports", str(p),
+                                 "--flights", "4", "--strategy", "none"], timeout_s=60.0)
+    for p in _special_files(b, "traffic_inputs", ".csv").values():
+        b.add("traffic_inputs", ["traffic", "--world", "city:1", "--vertiports", str(p),
+                                 "--flights", "4"], expect=(2,), timeout_s=30.0)
+    gen = ["traffic", "--world", "city:1", "--strategy", "none", "--flights", "4"]
+    for n, spacing, expect in (("100000", "0", (2,)), ("10001", "0", (2,)),
+                               ("10000", "0", (0, 2)), ("10000", "1", (0, 2)),
+                               ("10000", "60", (2,)), ("5000", "1e-6", (0, 2)),
+                               ("2", "1e5", (2,)), ("2", "1e300", (2,)), ("3", "nan", (2,)),
+                               ("1e4", "0", (0, 2)), ("0x10", "0", (2,)),
+                               ("9" * 5000, "0", (2,)), ("-5", "0", (2,)), ("2", "0", (0,))):
+        b.add("traffic_inputs", [*gen, "--vertiports", n, "--vertiport-spacing", spacing],
+              expect=expect, timeout_s=60.0)
+    # the default 2 km city: 1.2 million cells of free ground to place pads on
+    for n, spacing, expect in (("100000", "0", (2,)), ("10000", "60", (2,)),
+                               ("10000", "0", (0,)), ("10000", "5", (0,))):
+        b.add("traffic_inputs", ["traffic", "--world", "city:1:2000", "--strategy", "none",
+                                 "--flights", "4", "--vertiports", n, "--vertiport-spacing",
+                                 spacing], expect=expect, timeout_s=30.0)
+    for pri, expect in (("0:1e308,1:1e308", (2,)), ("0:1e12,1:1e12", (0,)), ("0:1e13", (2,)),
+                        ("0:5e-324", (0,)), ("0:0", (2,)), ("0:0,1:0", (2,)), ("1001:1", (2,)),
+                        ("0:1," * 2000 + "0:1", (2,)), ("0:inf", (2,)), ("0:nan", (2,)),
+                        ("0:-0", (2,)), ("0:1,0:1", (2,)), ("1000:1", (0,)),
+                        (",".join(f"{i}:1e12" for i in range(1001)), (0,)),
+                        (",".join(f"{i}:1" for i in range(1002)), (2,))):
+        b.add("traffic_inputs", [*gen, "--vertiports", "4", f"--priorities={pri}"],
+              expect=expect, timeout_s=60.0)
+    for window in ("1e-300", "5e-324", "1e7", "10000001", "0"):
+        for arrivals in ("uniform", "poisson"):
+            b.add("traffic_inputs", [*gen, "--vertiports", "4", "--window", window,
+                                     "--arrivals", arrivals], timeout_s=60.0,
+                  expect=(2,) if window in ("10000001", "0") else (0, 2))
 
 
 _STUDY = """\
@@ -1385,6 +1704,181 @@ def _study_folder_cases(b: _Builder) -> None:
     case("overwrite_damaged", write("study.json", "[" * 100_000), extra=("--overwrite",))
 
 
+#: Commands whose lattice is large enough to be kept in the disk cache (4.5 million nodes).
+_CACHED = {"plan": ["plan", "--world", "city:1", "--resolution", "0.25", "--start",
+                    "-96,-96,0", "--goal", "96,96,0", "--time-budget", "5"],
+           "traffic": ["traffic", "--world", "city:1", "--resolution", "0.25", "--flights",
+                       "2", "--vertiports", "3", "--strategy", "none"]}
+
+
+def _made_cache(b: _Builder, name: str) -> Path:
+    """A lattice cache folder written by running ``_CACHED[name]`` once in this process."""
+    import io
+
+    from utm_toolkit.cli import main
+
+    d = b.files / "lattice_cache" / f"made_{name}"
+    if not list(d.glob("lattice-*.bin")):
+        old = os.environ.get("UTM_CACHE_DIR")
+        os.environ["UTM_CACHE_DIR"] = str(d)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()), \
+                    contextlib.redirect_stderr(io.StringIO()):
+                status = main(_CACHED[name])
+        finally:
+            if old is None:
+                os.environ.pop("UTM_CACHE_DIR", None)
+            else:
+                os.environ["UTM_CACHE_DIR"] = old
+        assert status == 0 and list(d.glob("lattice-*.bin")), f"no lattice cache for {name}"
+    return d
+
+
+def _split_cache(data: bytes) -> tuple[dict[str, Any], bytes]:
+    n = int.from_bytes(data[8:16], "little")
+    return json.loads(data[16:16 + n]), data[16 + n:]
+
+
+def _join_cache(header: dict[str, Any] | bytes, payload: bytes, length: int | None = None
+                ) -> bytes:
+    raw = header if isinstance(header, bytes) else json.dumps(header).encode()
+    return data_magic() + (len(raw) if length is None else length).to_bytes(8, "little") + \
+        raw + payload
+
+
+def data_magic() -> bytes:
+    from utm_toolkit.geometry.freespace.cache import MAGIC
+
+    return MAGIC
+
+
+def _cache_damage(data: bytes) -> dict[str, Callable[[Path], Any]]:
+    """Ways a lattice cache file can be wrong, by class: special files in its place, sizes,
+    the header's length, text and shape (each field of the header and of its meta made of
+    each wrong kind), the payload."""
+    header, payload = _split_cache(data)
+    out: dict[str, Callable[[Path], Any]] = {}
+
+    def bytes_(content: bytes) -> Callable[[Path], Any]:
+        return lambda p: p.write_bytes(content)
+
+    def header_(h: Any) -> Callable[[Path], Any]:
+        return bytes_(_join_cache(h if isinstance(h, bytes) else json.dumps(h).encode(),
+                                  payload))
+
+    def replace(make: Callable[[Path], Any]) -> Callable[[Path], Any]:
+        def go(p: Path) -> None:
+            p.unlink()
+            make(p)
+        return go
+
+    out |= {"fifo": replace(os.mkfifo), "devzero": replace(lambda p: p.symlink_to(
+        "/dev/zero")), "urandom": replace(lambda p: p.symlink_to("/dev/urandom")),
+            "dir": replace(lambda p: p.mkdir()), "dangling": replace(lambda p: p.symlink_to(
+                p.with_name("nowhere"))), "loop": replace(lambda p: p.symlink_to(p)),
+            "proc_mem": replace(lambda p: p.symlink_to("/proc/self/mem")),
+            "sparse_huge": lambda p: _sparse_at_bytes(p, data[:4096], 3 << 30),
+            "empty": bytes_(b""), "magic_only": bytes_(data[:8]), "half": bytes_(
+                data[:len(data) // 2]), "no_payload": bytes_(data[:len(data) - len(payload)]),
+            "appended": bytes_(data + b"x" * 100), "payload_flip": bytes_(
+                data[:-100] + bytes([data[-100] ^ 0xFF]) + data[-99:]),
+            "payload_zero": bytes_(data[:len(data) - len(payload)] + bytes(len(payload)))}
+    raw = json.dumps(header).encode()
+    for name, n in {"len_zero": 0, "len_max": (1 << 64) - 1, "len_past_cap": (1 << 20) + 1,
+                    "len_plus": len(raw) + 1, "len_minus": len(raw) - 1,
+                    "len_file": len(data)}.items():
+        out[f"header_{name}"] = bytes_(_join_cache(raw, payload, n))
+    for name, text in {"garbage": bytes(range(256)) * 4, "latin1": b'{"v": "\xe9"}',
+                       "deep": _DEEP.encode(), "list": b"[1, 2]", "number": b"7",
+                       "null": b"null", "string": b'"x"', "digits": b"1" * 5000,
+                       "nan": b'{"version": NaN}', "huge": b'{"k": "' + b"x" * 900_000
+                       + b'"}'}.items():
+        out[f"header_{name}"] = header_(text)
+    for key in ("version", "code", "key", "arrays", "data_bytes", "meta"):
+        for vname, v in _JSON_VALUES.items():
+            out[f"{key}_{vname}"] = header_(dict(header, **{key: v}))
+        out[f"no_{key}"] = header_({k: v for k, v in header.items() if k != key})
+    entry = header["arrays"][0]
+    for key, vals in {"name": [7, None, "x" * 300], "dtype": ["|O", "<U4", "V8", "garbage",
+                                                          "[('a','<i4')]", "<c16", "|i1", 5],
+                      "shape": [[10**12], [-1], [1.5], ["a"], [1] * 100, 7, [10**6] * 3],
+                      "offset": [1, -1, 10**20, "0"], "nbytes": [entry["nbytes"] + 1, 10**20,
+                                                                -1, 1.5],
+                      "crc32": [entry["crc32"] ^ 1, -1, 2**40, "x"]}.items():
+        for i, v in enumerate(vals):
+            out[f"entry_{key}_{i}"] = header_(dict(header, arrays=[dict(entry, **{key: v}),
+                                                                   *header["arrays"][1:]]))
+    out["entries_none"] = header_(dict(header, arrays=[]))
+    out["entries_many"] = header_(dict(header, arrays=header["arrays"] * 100))
+    out["data_bytes_huge"] = header_(dict(header, data_bytes=10**15))
+    meta = header["meta"]
+    # values of another kind than the key's (a well-formed but different value, such as
+    # another origin, is not a damaged file: the checksums cover the arrays only)
+    kinds = {"number": 7, "float": 1.5, "neg": -5, "zero": 0, "huge": 1e300, "nan": math.nan,
+             "digits": 10 ** 4000, "string": "abc", "long_string": "x" * 100_000,
+             "null": None, "true": True, "list": [1, 2], "empty_list": [], "nested": [[1]],
+             "strings": ["a", "b", "c"], "mapping": {"a": 1}, "long_list": list(range(5000))}
+    wrong = {
+        "shape": ("number", "string", "null", "list", "empty_list", "nested", "strings",
+                  "mapping", "long_list"),
+        "resolution": ("neg", "zero", "huge", "nan", "digits", "string", "null", "true",
+                       "list"),
+        "origin": ("number", "string", "null", "empty_list", "nested", "strings", "mapping",
+                   "long_list"),
+        "levels": ("number", "string", "null", "empty_list", "nested", "strings",
+                   "long_list"),
+        "source": ("number", "null", "list", "long_string"),
+        "vertical": ("number", "null", "list", "long_string"),
+        "reduce_factor": ("float", "neg", "zero", "huge", "digits", "string", "null", "true"),
+        "reduce_padding": ("number", "empty_list", "nested", "strings", "long_list"),
+        "certified": ("number", "string", "null", "list"),
+        "margin_m": ("neg", "huge", "nan", "string", "null", "true", "list"),
+        "paper_inflation": ("float", "neg", "huge", "digits", "string", "null", "true"),
+        "component_margins": ("number", "empty_list", "nested", "strings", "null"),
+    }
+    for key in meta:
+        for vname in wrong.get(key, ("string", "null", "list")):
+            out[f"meta_{key}_{vname}"] = header_(dict(header, meta=dict(meta, **{
+                key: kinds[vname]})))
+        out[f"meta_no_{key}"] = header_(dict(header, meta={k: v for k, v in meta.items()
+                                                          if k != key}))
+    out["meta_shape_huge"] = header_(dict(header, meta=dict(meta, shape=[10**5] * 3)))
+    out["meta_shape_other"] = header_(dict(header, meta=dict(meta, shape=[1, 2, 3])))
+    out["meta_levels_many"] = header_(dict(header, meta=dict(meta, levels=list(range(5000)))))
+    return out
+
+
+def _sparse_at_bytes(p: Path, head: bytes, size: int) -> None:
+    with open(p, "wb") as fh:
+        fh.write(head)
+        fh.truncate(size)
+
+
+def _lattice_cache_cases(b: _Builder) -> None:
+    """`utm plan` and `utm traffic` whose lattice is read back from a cache file made wrong
+    by class (:func:`_cache_damage`): each is refused with a warning and rebuilt (exit 0),
+    never a hang, an unbounded read or a traceback."""
+    root = b.files / "lattice_cache"
+    for cmd in _CACHED:
+        made = _made_cache(b, cmd)
+        files = sorted(made.glob("lattice-*.bin"))
+        damages = _cache_damage(files[0].read_bytes())
+        for k, (name, damage) in enumerate(damages.items()):
+            if cmd == "plan" and k % 4:  # the same read path: a quarter of the classes
+                continue
+            d = root / f"{cmd}_{name}"
+
+            def make(d: Path = d, made: Path = made, damage: Callable[[Path], Any] = damage
+                     ) -> None:
+                if d.exists() or d.is_symlink():
+                    shutil.rmtree(d)
+                shutil.copytree(made, d)
+                for f in sorted(d.glob("lattice-*.bin")):
+                    damage(f)
+            b.add("lattice_cache", _CACHED[cmd], expect=(0,), timeout_s=60.0,
+                  env={"UTM_CACHE_DIR": str(d)}, post="cache_warned", prepare=make)
+
+
 #: Loopback servers that are not Dask schedulers, by what they send when a client connects.
 def _garbage_servers() -> dict[str, str]:
     import socket
@@ -1454,7 +1948,8 @@ GROUPS: tuple[Callable[[_Builder], None], ...] = (
     _city_cases, _cli_cases, _routes_cases, _flight_cases, _pairs_cases, _vehicle_cases,
     _regulation_cases, _output_cases, _signal_cases, _geodata_cases, _export_cases,
     _traffic_cases, _study_cases, _study_caps_cases, _compare_folder_cases,
-    _study_folder_cases, _engine_cases,
+    _study_folder_cases, _engine_cases, _traffic_input_cases, _geodata_meta_cases,
+    _lattice_cache_cases,
 )
 
 
@@ -1462,6 +1957,7 @@ def build(root: str | os.PathLike[str], seed: int = 0) -> list[Case]:
     """Write the corpus's input files under ``root`` and return every case (each with its
     own working folder ``cwd`` and ``scratch`` folder under ``root/cases``)."""
     b = _Builder(Path(root), seed)
+    _PREPARE.clear()
     for group in GROUPS:
         group(b)
     for c in b.cases:
@@ -1469,6 +1965,16 @@ def build(root: str | os.PathLike[str], seed: int = 0) -> list[Case]:
         c["scratch"] = str(b.root / "cases" / c["id"])
         os.makedirs(c["cwd"], exist_ok=True)
     return b.cases
+
+
+def prepare(cases: list[Case]) -> list[Case]:
+    """Write the files that :func:`build` left to be written for the cases that run (the
+    damaged copies of a lattice cache); returns ``cases``."""
+    for c in cases:
+        make = _PREPARE.pop(c["id"], None)
+        if make is not None:
+            make()
+    return cases
 
 
 def subset(cases: list[Case], every: int = 4, seed: int = 0) -> list[Case]:

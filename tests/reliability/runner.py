@@ -113,6 +113,9 @@ def _post_ok(case: dict[str, Any], res: dict[str, Any]) -> str:
     """Why the files a case left are wrong ('' when fine)."""
     post = case.get("post")
     cwd = Path(case["cwd"])
+    if post == "cache_warned" and res.get("status") == 0 and \
+            "lattice cache" not in (res.get("stderr") or ""):
+        return "a damaged lattice cache file was used without a warning"
     if post == "fault":  # a write cut at the limit would leave a file of exactly fsize bytes
         cut = [str(p) for p in cwd.rglob("*") if p.is_file() and p.stat().st_size >= case["fsize"]]
         if cut:
@@ -235,11 +238,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("-v", "--verbose", action="store_true", help="list every failure")
     args = ap.parse_args(argv)
     root = args.root or tempfile.mkdtemp(prefix="utm-corpus-")
+    # the cases' lattice caches stay with the corpus, never in the user's ~/.cache
+    os.environ.setdefault("UTM_CACHE_DIR", os.path.join(root, "lattice-cache"))
     cases = corpus.build(root)
     if not args.full:
         cases = corpus.subset(cases)
     if args.group:
         cases = [c for c in cases if c["group"] in args.group]
+    corpus.prepare(cases)
     t0 = time.monotonic()
 
     def progress(done: int, total: int) -> None:

@@ -33,8 +33,8 @@ def _vm_size() -> int:
 
 
 def warm_up() -> None:
-    """Import what the commands import and compile the A* kernels once, in this process,
-    so that every forked case starts warm."""
+    """Import what the commands import and compile the A* and Theta* kernels once, in this
+    process, so that every forked case starts warm."""
     import numpy  # noqa: F401
 
     from utm_toolkit.cli import main
@@ -48,6 +48,10 @@ def warm_up() -> None:
                       "30,95,0", "--json"],
                      ["plan", "--start", "-95,-95,0", "--goal", "95,95,0", "--planner",
                       "astar2d"],
+                     # the Theta* plugin's kernels: compiling them in a case (on a cold
+                     # numba cache, ~25 s) would count against its timeout
+                     ["plan", "--start", "-95,-95,0", "--goal", "95,95,0", "--planner",
+                      "thetastar", "--time-budget", "1"],
                      ["world", "info", "city:2"]):
             with contextlib.suppress(BaseException):
                 main(argv)
