@@ -232,9 +232,12 @@ def test_a_device_or_a_folder_in_place_of_the_file_is_refused(tmp_path: Path) ->
     (f,) = _files(tmp_path)
     f.unlink()
     f.mkdir()
-    with pytest.warns(lc.CacheWarning, match="is a directory"):
+    with pytest.warns(lc.CacheWarning) as caught:
         r, _ = _plan(tmp_path)
     assert r.solved
+    said = [str(w.message) for w in caught]
+    assert any("is a directory" in m for m in said)  # not read
+    assert any("cannot write" in m for m in said)  # and not replaced: no cache this time
 
 
 @pytest.mark.parametrize(("length", "match"), [
