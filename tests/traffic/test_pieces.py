@@ -189,10 +189,15 @@ def test_leg_pieces_translate_with_the_leg_and_plans_add_hovers_and_dwell() -> N
     proto = legs[2]
     off = np.array([10.0, -5.0, 2.0])
     moved = proto.translated(off)
-    a = leg_pieces(proto, 0.25, SHAPE)  # cached on the proto, carried by the copy
-    moved2 = proto.translated(off)
-    assert np.array_equal(leg_pieces(moved2, 0.25, SHAPE), translate(a, off))
-    assert np.allclose(leg_pieces(moved, 0.25, SHAPE), translate(a, off))
+    a = leg_pieces(proto, 0.25, SHAPE)  # cached on the prototype, moved for the copy
+    assert leg_pieces(proto, 0.25, SHAPE) is a
+    assert np.array_equal(leg_pieces(moved, 0.25, SHAPE), translate(a, off))
+    twice = moved.translated(-off)  # a translation of a translation: the same prototype
+    assert twice.prototype[0] is proto and np.allclose(twice.prototype[1], 0.0)
+    assert np.allclose(leg_pieces(twice, 0.25, SHAPE), a)
+    # the rows of the moved leg are the prototype's moved, the same as made from scratch
+    fresh = type(proto)(proto.points + off, proto.cum, proto.v, proto.a, proto.duration)
+    assert np.allclose(moved.rel_rows(0.25)[1], fresh.rel_rows(0.25)[1])
     starts = np.concatenate([[0.0], np.cumsum([leg.duration for leg in legs[:-1]])])
     starts[2:] += 7.0  # a 7 s hover before the third leg
     plan = TimedPlan(tuple(legs), tuple(starts.tolist()))

@@ -86,7 +86,6 @@ class Corridor:
                 xy, cum, v, a, dur = self.options[r].legs2d[k]
                 pts = np.column_stack([xy, np.zeros(len(xy))])
                 proto = self._legs[("h", r, k)] = Leg(pts, cum, v, a, dur)
-                leg_pieces(proto, self.linearisation_m, self.shape)  # once, translated
             leg = self._legs[key] = proto.translated((0.0, 0.0, self.lattice.levels[L]))
         return leg
 
@@ -96,7 +95,6 @@ class Corridor:
         leg = self._legs.get(key)
         if leg is None:
             proto = _vertical_proto(self.speeds, float(z0), float(z1))
-            leg_pieces(proto, self.linearisation_m, self.shape)
             leg = self._legs[key] = proto.translated((xy[0], xy[1], 0.0))
         return leg
 
@@ -112,16 +110,12 @@ class Corridor:
 
     def pieces(self, leg: Leg) -> np.ndarray:
         """The move's intent pieces relative to its start (:func:`.pieces.leg_pieces`); a
-        landing also holds the pad for :attr:`dwell_s` after touchdown (at rest)."""
+        landing also holds the pad for :attr:`dwell_s` after touchdown (at rest). Made
+        when asked for from the prototype's (cached there)."""
         P = leg_pieces(leg, self.linearisation_m, self.shape)
         if self.dwell_s > 0 and leg.vertical and leg.points[-1, 2] <= 1e-9 < leg.points[0, 2]:
-            cache: dict[tuple, np.ndarray] = leg.__dict__.setdefault("_dwell", {})
-            key = (self.linearisation_m, self.dwell_s) + self.shape.key
-            hit = cache.get(key)
-            if hit is None:
-                hit = cache[key] = np.concatenate([P, rest_pieces(
-                    leg.points[-1], leg.duration, leg.duration + self.dwell_s, self.shape)])
-            return hit
+            return np.concatenate([P, rest_pieces(leg.points[-1], leg.duration,
+                                                  leg.duration + self.dwell_s, self.shape)])
         return P
 
     # ------------------------------------------------------------------ plans

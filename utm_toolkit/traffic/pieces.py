@@ -184,8 +184,11 @@ def rest_pieces(xyz: np.ndarray | tuple[float, float, float], t0: float, t1: flo
 
 
 def leg_pieces(leg: Any, linearisation_m: float, shape: IntentShape) -> np.ndarray:
-    """A leg's pieces relative to its start (times from 0), from its 4D rows; cached on the
-    leg and carried by :meth:`~.profile.Leg.translated`. Read-only."""
+    """A leg's pieces relative to its start (times from 0), from its 4D rows: cached on the
+    leg, or for a translated leg its prototype's moved (made when asked for). Read-only."""
+    proto, off = leg.prototype
+    if proto is not leg:
+        return translate(leg_pieces(proto, linearisation_m, shape), off)
     cache: dict[tuple, np.ndarray] = leg.__dict__.setdefault("_ipieces", {})
     key = (float(linearisation_m),) + shape.key
     hit = cache.get(key)

@@ -117,7 +117,12 @@ class Leg:
                  ) -> tuple[np.ndarray, np.ndarray]:
         """The leg's 4D rows relative to its start: times (m,) s from the start and
         positions (m, 3) m (exactly on the profile; first and last are the end points).
-        Cached per linearisation."""
+        Cached per linearisation; a translated leg's are its prototype's, moved."""
+        base = self.__dict__.get("_proto")
+        if base is not None:
+            proto, off = base
+            tau, p = proto.rel_rows(linearisation_m)
+            return tau, p + off
         cache: dict[float, tuple[np.ndarray, np.ndarray]] = self.__dict__.setdefault(
             "_rows", {})
         hit = cache.get(linearisation_m)
@@ -131,17 +136,20 @@ class Leg:
             hit = cache[linearisation_m] = (tau, p)
         return hit
 
-    def translated(self, offset: np.ndarray | Sequence[float]) -> Leg:
-        """The same leg moved by ``offset`` (m): same timing, rows moved too."""
-        off = np.asarray(offset, dtype=float).reshape(3)
-        leg = Leg(self.points + off, self.cum, self.v, self.a, self.duration)
-        rows = self.__dict__.get("_rows", {})
-        leg.__dict__["_rows"] = {k: (tau, p + off) for k, (tau, p) in rows.items()}
-        ipieces = self.__dict__.get("_ipieces", {})
-        if ipieces:
-            from .pieces import translate
+    @property
+    def prototype(self) -> tuple[Leg, np.ndarray]:
+        """The leg this one is a translation of and the offset (m), or itself and 0."""
+        base = self.__dict__.get("_proto")
+        return base if base is not None else (self, np.zeros(3))
 
-            leg.__dict__["_ipieces"] = {k: translate(v, off) for k, v in ipieces.items()}
+    def translated(self, offset: np.ndarray | Sequence[float]) -> Leg:
+        """The same leg moved by ``offset`` (m): same timing; its rows and intent pieces are
+        the prototype's (cached there), moved when asked for, so the many translations of
+        one prototype hold no copies."""
+        off = np.asarray(offset, dtype=float).reshape(3)
+        proto, base = self.prototype
+        leg = Leg(self.points + off, self.cum, self.v, self.a, self.duration)
+        leg.__dict__["_proto"] = (proto, base + off)
         return leg
 
     def breakpoints(self, linearisation_m: float = LINEARISATION_M) -> np.ndarray:
