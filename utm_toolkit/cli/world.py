@@ -72,11 +72,18 @@ def _load(args: argparse.Namespace, with_levels: bool = True) -> Any:
 
 
 def _world_info(args: argparse.Namespace) -> int:
-    info = _load(args).info()
+    import time
+
+    t0 = time.perf_counter()
+    world = _load(args)
+    load_s = time.perf_counter() - t0
+    info = world.info()
     if args.json:
-        print(json.dumps(info.to_json(), allow_nan=False))
+        print(json.dumps({**info.to_json(), "load_s": round(load_s, 4)}, allow_nan=False))
         return 0
     print(format_info(info))
+    print(f"loaded in  {load_s:.3f} s ({len(world.buildings) / max(load_s, 1e-9):,.0f} "
+          "buildings/s)")
     return 0
 
 

@@ -272,6 +272,62 @@ class Building:
                 for n, s, t in zip(names, S.tolist(), T, strict=True)]
 
     @staticmethod
+    def posed_boxes(names: Sequence[str], sizes: np.ndarray, transforms: np.ndarray,
+                    kinds: Sequence[str] | None = None,
+                    also: Sequence[Sequence[str]] | None = None,
+                    height_sources: Sequence[str] | None = None) -> list[Building]:
+        """Posed boxes in bulk: ``sizes`` (N, 3) full side lengths (m), ``transforms``
+        (N, 4, 4) poses of their centres (m), per box its kind (default ``"building"``),
+        further kinds and height source. Checked once for the whole array as :meth:`box`
+        checks one box (sizes in [MIN_SIZE_M, MAX_SIZE_M], finite poses within MAX_COORD_M,
+        orthonormal rotations), raising its message for the first box that fails; the
+        bounds of unrotated boxes are computed here in bulk, the numbers :attr:`bounds`
+        gives."""
+        S = np.asarray(sizes, float).reshape(-1, 3)
+        T = np.asarray(transforms, float).reshape(-1, 4, 4)
+        n = len(names)
+        kinds = ["building"] * n if kinds is None else kinds
+        also = [()] * n if also is None else also
+        height_sources = [""] * n if height_sources is None else height_sources
+        if not len(S) == len(T) == n == len(kinds) == len(also) == len(height_sources):
+            raise WorldError(f"boxes: {n} names, {len(S)} sizes, {len(T)} poses, "
+                             f"{len(kinds)} kinds")
+        bad = ~(np.isfinite(S).all(axis=1) & (S >= MIN_SIZE_M).all(axis=1)
+                & (S <= MAX_SIZE_M).all(axis=1))
+        if bad.any():
+            i = int(np.argmax(bad))
+            _check_sizes(S[i].tolist(), 3, f"box {names[i]!r}")
+        R = T[:, :3, :3]
+        upright = (np.eye(3) == R).all(axis=(1, 2))
+        bad = ~np.isfinite(T).all(axis=(1, 2)) | (np.abs(T[:, :3, 3]) > MAX_COORD_M).any(axis=1)
+        turned = np.flatnonzero(~upright)
+        if len(turned):
+            Rt = R[turned]
+            err = np.abs(np.einsum("nki,nkj->nij", Rt, Rt) - np.eye(3)).max(axis=(1, 2))
+            bad[turned] |= ~(err <= 1e-6)
+        if bad.any():
+            i = int(np.argmax(bad))
+            _check_transform(T[i], f"box {names[i]!r}")
+        half = S / 2
+        B = np.stack((T[:, :3, 3] - half, T[:, :3, 3] + half), axis=1)
+        new = Building.__new__
+        out: list[Building] = []
+        for i, (name, s, up) in enumerate(zip(names, S.tolist(), upright.tolist(),
+                                              strict=True)):
+            # checked above for the whole array: the slots set as __init__ sets them
+            b = new(Building)
+            b.name, b.kind, b.is_box = name, kinds[i], True
+            b.box_extents, b.box_transform = (s[0], s[1], s[2]), T[i]
+            b.cylinder = b.cylinder_transform = b.footprint = b._mesh = None
+            b.base_m = 0.0
+            b.also = tuple(a for a in also[i] if a != b.kind) if also[i] else ()
+            b.height_source = height_sources[i]
+            b._bounds = B[i] if up else None
+            b._top = None
+            out.append(b)
+        return out
+
+    @staticmethod
     def cylinder_building(
         name: str, radius: float, length: float, center: Sequence[float],
         rpy: Sequence[float] = (0.0, 0.0, 0.0), kind: str = "building",

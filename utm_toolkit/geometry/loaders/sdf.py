@@ -21,10 +21,12 @@ world's ground bounds (``map_size_x/y`` centred on the origin) and is kept in ``
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import warnings
 import xml.etree.ElementTree as ET
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -71,8 +73,17 @@ def load_sdf(path: str, levels: tuple[float, ...] = PAPER_LEVELS) -> World:
     if not os.path.lexists(path):
         raise WorldError(f"{path}: SDF world file does not exist")
     data = read_bytes(path, "SDF world", error=WorldError)
-    root = _parse_xml(data, path)
-    return _SdfReader(path, os.path.dirname(os.path.abspath(path))).load(root, levels)
+    return _load_bytes(data, path, levels, os.path.dirname(os.path.abspath(path)))
+
+
+def _load_bytes(data: bytes | str, name: str, levels: tuple[float, ...], base_dir: str
+                ) -> World:
+    """The streaming reader when it accepts the file, else the element-tree reader (which
+    raises the exact error of a file the streaming reader refused)."""
+    fast = _StreamReader(name, base_dir).read(data, levels)
+    if fast is not None:
+        return fast
+    return _SdfReader(name, base_dir).load(_parse_xml(data, name), levels)
 
 
 def _parse_xml(data: bytes | str, name: str) -> ET.Element:
@@ -111,7 +122,7 @@ def _utm(tag: str) -> str:
 def parse_sdf_string(text: str, name: str = "<string>",
                      levels: tuple[float, ...] = PAPER_LEVELS, base_dir: str = ".") -> World:
     """Like :func:`load_sdf` for SDF text (mesh URIs resolve against ``base_dir``)."""
-    return _SdfReader(name, base_dir).load(_parse_xml(text, name), levels)
+    return _load_bytes(text, name, levels, base_dir)
 
 
 #: A <state> entry: model world pose (or None), link world poses, model scale.
@@ -202,7 +213,13 @@ class _SdfReader:
         self.zones: list[Building] = []
         for m in models_root.findall("model"):
             self._model(m, np.eye(4), "", state, buildings, statics, top=True)
-        meta: dict[str, object] = {"sdf_version": ver, "static": statics}
+        return self.finish(models_root, buildings, {"sdf_version": ver, "static": statics},
+                           levels)
+
+    def finish(self, models_root: ET.Element, buildings: list[Building],
+               meta: dict[str, object], levels: tuple[float, ...]) -> World:
+        """The World of the models read: bounds, the map plugin, georeference and our own
+        elements of ``models_root``."""
         bounds = default_bounds(buildings, zmax=max([CEILING_M] + [b.top_m for b in buildings]))
         plug = self._map_plugin(models_root)
         if plug:
@@ -263,20 +280,26 @@ class _SdfReader:
     def _state(self, w: ET.Element) -> dict[str, _State]:
         out: dict[str, _State] = {}
         for st in w.findall("state"):
-            for m in st.findall("model"):
-                name = m.get("name", "")
-                where = f"<state> model {name!r}"
-                pose = self.pose(m.find("pose"), where) if m.find("pose") is not None else None
-                links = {
-                    ln.get("name", ""): self.pose(
-                        ln.find("pose"), f"{where} link {ln.get('name')!r}")
-                    for ln in m.findall("link") if ln.find("pose") is not None
-                }
-                scale = self.floats(m.find("scale"), 3, where, [1.0, 1.0, 1.0],
-                                    limit=MAX_SIZE_M)
-                if not all(s > 0 for s in scale):
-                    raise self.err(where, f"<scale> must be > 0, got {shown(scale)}")
-                out[name] = (pose, links, scale)
+            out.update(self.state_entries(st))
+        return out
+
+    def state_entries(self, st: ET.Element) -> dict[str, _State]:
+        """The model entries of one ``<state>`` element, by model name."""
+        out: dict[str, _State] = {}
+        for m in st.findall("model"):
+            name = m.get("name", "")
+            where = f"<state> model {name!r}"
+            pose = self.pose(m.find("pose"), where) if m.find("pose") is not None else None
+            links = {
+                ln.get("name", ""): self.pose(
+                    ln.find("pose"), f"{where} link {ln.get('name')!r}")
+                for ln in m.findall("link") if ln.find("pose") is not None
+            }
+            scale = self.floats(m.find("scale"), 3, where, [1.0, 1.0, 1.0],
+                                limit=MAX_SIZE_M)
+            if not all(s > 0 for s in scale):
+                raise self.err(where, f"<scale> must be > 0, got {shown(scale)}")
+            out[name] = (pose, links, scale)
         return out
 
     # ---------------------------------------------------------------- models
@@ -504,3 +527,297 @@ def _kind_of(model_name: str) -> str:
         if low.startswith(k):
             return k
     return "building"
+
+
+# ==================================================================== streaming reader
+class _RefusedError(Exception):
+    """The streaming reader leaves the file to the element-tree reader."""
+
+
+#: Elements the streaming reader leaves to the element-tree reader (refused there, by name).
+_TREE_ONLY = frozenset({"include"})
+_U_NAME, _U_KINDS, _U_ZONE, _U_SOURCE = (_utm(t) for t in ("name", "kinds", "zone",
+                                                             "height_source"))
+_ZERO6 = (0.0,) * 6
+_ONE3 = (1.0, 1.0, 1.0)
+_FRAMES_OK = (None, "", "world")
+
+
+class _ModelRecord:
+    """A top-level model as the streaming reader read it: either its boxes (the range
+    ``start:stop`` of the reader's box rows) or the buildings and zones the element-tree
+    reader made of it (``built``)."""
+
+    __slots__ = ("name", "static", "zone", "kinds", "also", "source", "own", "start", "stop",
+                 "built", "built_zones")
+
+    def __init__(self, name: str, start: int) -> None:
+        self.name = name
+        self.start = self.stop = start
+        self.static = self.zone = False
+        self.kinds: tuple[str, ...] = ("building",)
+        self.also: tuple[str, ...] = ()
+        self.source = self.own = ""
+        self.built: list[Building] | None = None
+        self.built_zones: list[Building] = []
+
+
+class _StreamReader:
+    """One incremental pass over the file (ElementTree's ``iterparse``): each model is read
+    when its element ends and then cleared, so the document is never held as a tree. Boxes,
+    what city worlds are made of, stay text until the end, where their numbers are converted,
+    checked and posed for the whole world at once (:meth:`Building.posed_boxes`); a model of
+    other geometry goes through the element-tree reader's own code. Anything it does not
+    handle the same way (nested models, a saved state, includes, a value out of bounds,
+    malformed XML) makes :meth:`read` return None: the element-tree reader then reads the
+    file and raises its exact error, if any."""
+
+    def __init__(self, path: str, base_dir: str) -> None:
+        self.path = path
+        self.tree = _SdfReader(path, base_dir)
+        self.records: dict[int, tuple[ET.Element, _ModelRecord | None]] = {}
+        self.state: dict[str, _State] = {}
+        self.done: set[str] = set()
+        # one row per box: the texts of its model, link and collision poses, its size text
+        # and its name
+        self.pm: list[str | None] = []
+        self.pl: list[str | None] = []
+        self.pc: list[str | None] = []
+        self.size: list[str | None] = []
+        self.names: list[str] = []
+
+    def read(self, data: bytes | str, levels: tuple[float, ...]) -> World | None:
+        import io
+
+        src: io.BytesIO | io.StringIO = (io.BytesIO(data) if isinstance(data, bytes)
+                                         else io.StringIO(data))
+        # The parse allocates a million small objects and frees them by reference counts;
+        # the cycle collector would walk the growing heap again and again (twice the time)
+        # and finds nothing to collect here.
+        paused = gc.isenabled()
+        gc.disable()
+        try:
+            it = ET.iterparse(src, events=("end",))
+            for _, el in it:
+                tag = el.tag
+                if tag == "model":
+                    if self._model(el):
+                        el.clear()
+                elif tag == "state":
+                    self._saved_state(el)
+                elif tag in _TREE_ONLY:
+                    return None
+            return self._world(it.root, levels)  # type: ignore[attr-defined]
+        except (_RefusedError, WorldError, ET.ParseError, ValueError, RecursionError, MemoryError):
+            return None
+        finally:
+            if paused:
+                gc.enable()
+
+    # ---------------------------------------------------------------- one model
+    def _saved_state(self, st: ET.Element) -> None:
+        """A ``<state>``: the models after it that it names go through the tree reader's
+        code with it; one it names that was read before it refuses the stream."""
+        entries = self.tree.state_entries(st)
+        if not self.done.isdisjoint(entries):
+            raise _RefusedError
+        self.state.update(entries)
+
+    def _model(self, m: ET.Element) -> bool:
+        """Read a model element that just ended; False when it must be kept whole (a
+        model without geometry: a ``<state>``'s entry, or an error of the tree reader's)."""
+        name = m.get("name")
+        if not name:
+            raise _RefusedError
+        rec = _ModelRecord(name, len(self.names))
+        pose: str | None = None
+        texts: dict[str, str] = {}
+        links: list[ET.Element] = []
+        have_pose = False
+        for c in m:
+            tag = c.tag
+            if tag == "link":
+                links.append(c)
+            elif tag == "pose":
+                if not have_pose:
+                    pose, have_pose = _pose_text(c), True
+            elif tag == "model":
+                raise _RefusedError  # nested models compose poses: the tree reader's
+            elif tag not in texts:
+                texts[tag] = c.text or ""
+        rec.static = texts.get("static", "0").strip().lower() in ("1", "true")
+        kinds = texts.get(_U_KINDS, "").split()
+        rec.kinds = tuple(kinds) if kinds else (_kind_of(name),)
+        rec.also = tuple(x for x in kinds[1:] if x != kinds[0]) if len(kinds) > 1 else ()
+        rec.zone = texts.get(_U_ZONE, "").strip().lower() == "true"
+        rec.source = texts.get(_U_SOURCE, "").strip()
+        rec.own = texts.get(_U_NAME, "").strip()
+        if name in self.state:
+            self._built(m, rec)
+            return True
+        ground_only = False
+        boxes = 0
+        for ln in links:
+            lname = ln.get("name", "")
+            lpose: str | None = None
+            lp = ln.find("pose")
+            if lp is not None:
+                lpose = _pose_text(lp)
+            geoms = ln.findall("collision") or ln.findall("visual")
+            for g in geoms:
+                geo = g.find("geometry")
+                if geo is None or len(geo) == 0:
+                    raise _RefusedError
+                shape = geo[0]
+                if shape.tag == "plane":
+                    ground_only = True
+                    continue
+                if shape.tag != "box":
+                    self._built(m, rec)
+                    return True
+                gp = g.find("pose")
+                se = shape.find("size")
+                self.pm.append(pose)
+                self.pl.append(lpose)
+                self.pc.append(None if gp is None else _pose_text(gp))
+                self.size.append(None if se is None else (se.text or ""))
+                self.names.append(f"{name}/{lname}/{g.get('name', '')}")
+                boxes += 1
+        if not boxes and not ground_only:
+            self.records[id(m)] = (m, None)
+            return False
+        rec.stop = len(self.names)
+        if rec.stop > MAX_BUILDINGS:
+            raise _RefusedError
+        self.records[id(m)] = (m, rec)
+        if boxes:  # a saved pose changes nothing of the ground
+            self.done.add(name)
+        return True
+
+    def _built(self, m: ET.Element, rec: _ModelRecord) -> None:
+        """A model of other geometry than boxes: the element-tree reader's own code."""
+        del self.pm[rec.start:], self.pl[rec.start:], self.pc[rec.start:]
+        del self.size[rec.start:], self.names[rec.start:]
+        rec.start = rec.stop = len(self.names)
+        out: list[Building] = []
+        self.tree.zones = []
+        self.tree._model(m, np.eye(4), "", self.state, out, {}, top=True)
+        rec.built, rec.built_zones = out, self.tree.zones
+        self.records[id(m)] = (m, rec)
+        if out or rec.built_zones:
+            self.done.add(rec.name)
+
+    # ---------------------------------------------------------------- the world
+    def _world(self, root: ET.Element, levels: tuple[float, ...]) -> World:
+        if root.tag != "sdf" or (root.get("version") or "").strip() not in SUPPORTED_VERSIONS:
+            raise _RefusedError
+        worlds = root.findall("world")
+        if len(worlds) > 1 or not (worlds or root.findall("model")):
+            raise _RefusedError
+        models_root = worlds[0] if worlds else root
+        used: list[_ModelRecord] = []
+        for m in models_root.findall("model"):
+            rec = self.records[id(m)][1]
+            if rec is None:
+                raise _RefusedError  # a model without geometry: the tree reader's message
+            used.append(rec)
+        rows: list[int] = []
+        names: list[str] = []
+        kinds: list[str] = []
+        also: list[tuple[str, ...]] = []
+        sources: list[str] = []
+        for rec in used:
+            n = rec.stop - rec.start
+            if rec.built is not None or not n:
+                continue
+            if n == 1:  # the common case, kept cheap
+                rows.append(rec.start)
+                names.append(rec.own or self.names[rec.start])
+                kinds.append(rec.kinds[0])
+                also.append(rec.also)
+                sources.append(rec.source)
+                continue
+            rows.extend(range(rec.start, rec.stop))
+            if rec.own:
+                names.extend(f"{rec.own}#{k}" for k in range(n))
+            else:
+                names.extend(self.names[rec.start:rec.stop])
+            kinds.extend([rec.kinds[0]] * n)
+            also.extend([rec.also] * n)
+            sources.extend([rec.source] * n)
+        boxes = self._boxes(rows, names, kinds, also, sources)
+        buildings: list[Building] = []
+        zones: list[Building] = []
+        statics: dict[str, bool] = {}
+        at = 0
+        for rec in used:
+            statics[rec.name] = rec.static
+            if rec.built is not None:
+                buildings.extend(rec.built)
+                zones.extend(rec.built_zones)
+                continue
+            n = rec.stop - rec.start
+            (zones if rec.zone else buildings).extend(boxes[at:at + n])
+            at += n
+        if len(buildings) > MAX_BUILDINGS:
+            raise _RefusedError
+        # the rest of the world (state, plugins, georeference, our own elements) is small
+        # and still in the tree: read it as the tree reader does
+        tree = self.tree
+        tree.zones = zones
+        meta: dict[str, object] = {"sdf_version": (root.get("version") or "").strip(),
+                                   "static": statics}
+        return tree.finish(models_root, buildings, meta, levels)
+
+    def _boxes(self, rows: list[int], names: list[str], kinds: list[str],
+               also: list[tuple[str, ...]], sources: list[str]) -> list[Building]:
+        """The box rows ``rows`` converted, checked against the tree reader's bounds and
+        posed; a value it would refuse refuses the stream."""
+        n = len(rows)
+        if n == 0:
+            return []
+        P = np.empty((3, n, 6))
+        for k, texts in enumerate((self.pm, self.pl, self.pc)):
+            P[k] = _numbers([texts[i] for i in rows], 6, _ZERO6)
+        S = _numbers([self.size[i] for i in rows], 3, _ONE3)
+        pos, ang = P[:, :, :3], P[:, :, 3:]
+        if not (np.isfinite(P).all() and np.abs(pos).max() <= MAX_COORD_M
+                and np.abs(ang).max() <= MAX_ANGLE_RAD):
+            raise _RefusedError
+        T = np.zeros((n, 4, 4))
+        T[:, [0, 1, 2, 3], [0, 1, 2, 3]] = 1.0
+        # without rotations the composed pose is the sum of the translations, the same
+        # numbers as the 4x4 products of the tree reader; with one, those products
+        T[:, :3, 3] = (pos[0] + pos[1]) + pos[2]
+        for i in np.flatnonzero((ang != 0).any(axis=(0, 2))).tolist():
+            Q = P[:, i].tolist()
+            M = pose_matrix(Q[0][:3], Q[0][3:]) @ pose_matrix(Q[1][:3], Q[1][3:])
+            T[i] = M @ pose_matrix(Q[2][:3], Q[2][3:])
+        try:
+            return Building.posed_boxes(names, S, T, kinds, also, sources)
+        except WorldError:
+            raise _RefusedError from None
+
+
+def _pose_text(el: ET.Element) -> str | None:
+    """A pose's text (None for an empty one, which is the identity); a pose in another
+    frame than the world's refuses the stream."""
+    if el.attrib and (el.get("relative_to") not in _FRAMES_OK
+                      or el.get("frame") not in _FRAMES_OK):
+        raise _RefusedError
+    t = el.text
+    return t if t is not None and t.strip() else None
+
+
+def _numbers(texts: list[str | None], n: int, default: tuple[float, ...]) -> np.ndarray:
+    """(len(texts), n) floats of texts of ``n`` numbers each (None: ``default``), converted
+    by ``float`` as the tree reader converts them."""
+    out = np.empty((len(texts), n))
+    out[:] = default
+    given = [i for i, t in enumerate(texts) if t is not None]
+    if given:
+        toks = [texts[i].split() for i in given]  # type: ignore[union-attr]
+        if set(map(len, toks)) != {n}:
+            raise _RefusedError
+        out[given] = np.array(list(map(float, chain.from_iterable(toks)))).reshape(-1, n)
+    return out
