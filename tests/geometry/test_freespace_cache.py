@@ -115,7 +115,9 @@ def test_a_stale_file_is_rebuilt(tmp_path: Path) -> None:
     """Another format version, or the key of another world under this name."""
     def old_version(f: Path) -> None:
         data = f.read_bytes()
-        f.write_bytes(data.replace(b'"version": 1', b'"version": 0', 1))
+        v = f'"version": {lc.FORMAT_VERSION}'.encode()
+        assert v in data
+        f.write_bytes(data.replace(v, b'"version": 0', 1))
 
     _damage_and_replan(tmp_path, old_version, "stale")
 

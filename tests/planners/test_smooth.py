@@ -75,3 +75,53 @@ def test_grid_only_problems_are_left_alone() -> None:
     prob = Problem((0.5, 0.5, 0.0), (19.5, 7.5, 0.0), grid=grid)
     a, b = plan(prob, "astar2d"), plan(prob, "astar2d", smooth=False)
     assert a.waypoints == b.waypoints and "smoothing" not in a.info
+
+
+@pytest.mark.parametrize("airspace", ["levels", "band:40,100"])
+def test_lattice_decided_shortening_is_the_exact_shortening(airspace: str) -> None:
+    """On the problem's lattice most checks are decided without the exact model (free on the
+    lattice, or a probe point closer than the margin), and the route is the one the exact
+    checks alone give, to the last bit."""
+    from utm_toolkit.compare import random_pairs
+    from utm_toolkit.geometry.freespace.lattice import known_lattices
+    from utm_toolkit.geometry.loaders.city import CityParams, generate_city
+    from utm_toolkit.planners.certify import route_points
+    from utm_toolkit.planners.smooth import shorten
+
+    w = generate_city(5, CityParams(size_m=500))
+    decided = 0
+    for s, g in random_pairs(w, 3, 2, 3.0, min_distance_m=300.0, airspace=airspace):
+        p = Problem(s, g, world=w, margin_m=3.0, airspace=airspace)
+        r = plan(p, "astar3d", smooth=False)
+        assert r.solved
+        lats = known_lattices(w, None, p.clearance)
+        assert lats  # astar3d prepared it
+        pts = route_points(r, p)
+        exact, s0 = shorten(pts, p.clearance, p.space, math.inf)
+        fast, s1 = shorten(pts, p.clearance, p.space, math.inf, lats)
+        assert np.array_equal(exact, fast)
+        assert s1["exact_segments"] < s0["exact_segments"]
+        decided += s1["lattice_segments"] + s1["probed_segments"]
+        assert p.clearance.route_excess(fast) >= -1e-7
+    assert decided > 0
+
+
+def test_a_lattice_that_does_not_match_the_model_costs_time_not_the_margin() -> None:
+    """A lattice claiming everything free: its shortcuts fail the exact certification of the
+    survivors and the route is shortened again with exact checks only."""
+    import dataclasses
+
+    from utm_toolkit.geometry.freespace.lattice import known_lattices
+    from utm_toolkit.planners.certify import route_points
+    from utm_toolkit.planners.smooth import shorten
+
+    w = World.from_boxes(random_boxes(1), bounds=BOUNDS, levels=(30.0, 45.0, 60.0))
+    p = Problem((8.0, 8.0, 0.0), (112.0, 112.0, 0.0), world=w, margin_m=3.0)
+    r = plan(p, "astar3d", smooth=False)
+    (lat,) = known_lattices(w, None, p.clearance)
+    liar = dataclasses.replace(lat, blocked=np.zeros_like(lat.blocked))
+    pts = route_points(r, p)
+    exact, _ = shorten(pts, p.clearance, p.space, math.inf)
+    got, _ = shorten(pts, p.clearance, p.space, math.inf, (liar,))
+    assert np.array_equal(exact, got)
+    assert p.clearance.route_excess(got) >= -1e-7

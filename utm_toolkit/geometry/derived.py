@@ -67,6 +67,13 @@ def peek(obj: Any, namespace: str, key: Hashable) -> Any | None:
     return store.get(namespace, {}).get(key)
 
 
+def entries(obj: Any, namespace: str) -> list[tuple[Hashable, Any]]:
+    """The (key, value) pairs derived from ``obj`` in ``namespace`` (none is built)."""
+    store = obj.__dict__.get(_ATTR) or {}
+    with _LOCK:
+        return list(store.get(namespace, {}).items())
+
+
 def clear(obj: Any | None = None, namespace: str | None = None) -> None:
     """Forget derived data: of ``obj`` (or of every object), in ``namespace`` (or all)."""
     with _LOCK:

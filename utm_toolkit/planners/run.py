@@ -66,12 +66,15 @@ def smooth_result(result: PlanResult, problem: Problem) -> PlanResult:
     import dataclasses
     import time
 
+    from ..geometry.freespace.lattice import known_lattices
     from .base import route_length
     from .certify import route_points
     from .smooth import shorten
 
     deadline = time.perf_counter() + 0.25 * problem.time_budget_s
-    pts, summary = shorten(route_points(result, problem), model, problem.space, deadline)
+    lattices = known_lattices(problem.world, problem.grid, model)
+    pts, summary = shorten(route_points(result, problem), model, problem.space, deadline,
+                           lattices)
     info = dict(result.info, smoothing=dict(summary, planner_ms=result.time_ms))
     return dataclasses.replace(result, waypoints=tuple(map(tuple, pts)),
                                length_m=route_length(pts), time_ms=result.time_ms + summary["ms"],

@@ -16,14 +16,32 @@ traversal:
    odd and even vertices alternately, so each batch of exact checks is independent), for a
    few rounds; then string pulling again.
 
-Every accepted segment is checked by the model's exact segment excess (``>= 0``), so a
-shortened route keeps every building's margin whenever the original did. Levels are never
+Where the problem's free space has a lattice (a grid planner prepared it, or OMPL's lattice
+validity), most of those checks are decided on it, compiled and vectorised over the
+candidate shortcuts, and the exact check runs only on what it leaves open:
+
+- a candidate at one level that is free on that level of the lattice keeps the margin by
+  the lattice's guarantee (every point of a free cell's square keeps it);
+- one that the lattice refuses is refused for certain when a probe point of it (its first
+  point deep inside the lattice's restricted cells) is closer to an obstacle than the margin
+  (the segment's excess is at most its points');
+- the rest get the exact segment check, as without a lattice.
+
+Either way a candidate gets the answer the exact check would give, so the route is the
+exact shortening's. The lattice-accepted segments that survive in the route are certified
+exactly at the end (one batch); should one fail (a lattice that does not match the model),
+the route is shortened again with exact checks only.
+
+Every accepted segment keeps the margin by the model's exact segment excess (``>= 0``) or
+the lattice's guarantee, certified exactly as above, so a shortened route keeps every
+building's margin whenever the original did. Levels are never
 left in ``levels`` airspace (pieces stay on their altitude) and, in a band, every vertex stays
 inside it (segments between points of a band stay in it). The work stops at a deadline.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +52,7 @@ from ..geometry.freespace.traverse import SHORTEN_ROUNDS, SHORTEN_STEPS, SHORTEN
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.clearance import ClearanceModel
+    from ..geometry.freespace.lattice import Lattice
     from .base import Airspace
 
 #: Later vertices string pulling tests from each vertex (one batch of exact checks).
@@ -42,15 +61,21 @@ WINDOW = SHORTEN_WINDOW
 ROUNDS = SHORTEN_ROUNDS
 #: Fractions of the way to the chord tried per vertex and round.
 STEPS = np.array(SHORTEN_STEPS)
+#: How far inside the lattice's restricted cells (m) a probe point is taken.
+PROBE_DEPTH_M = 2.0
 
 
 def shorten(points: np.ndarray, model: ClearanceModel, airspace: Airspace,
-            deadline: float) -> tuple[np.ndarray, dict[str, Any]]:
+            deadline: float, lattices: tuple[Lattice, ...] = ()
+            ) -> tuple[np.ndarray, dict[str, Any]]:
     """The shortened route (N, 3) and a summary (``raw_length_m``, ``length_m``, ``ms``,
-    ``exact_segments`` checked, ``complete``: False when the deadline cut it short)."""
+    ``exact_segments`` checked exactly, ``lattice_segments`` accepted on a lattice,
+    ``probed_segments`` refused by a probe point, ``complete``: False when the deadline cut
+    it short). ``lattices``: certified lattices of the problem's free space to decide most
+    checks on (none: every check exact)."""
     t0 = time.perf_counter()
     pts = _dedupe(np.asarray(points, dtype=float).reshape(-1, 3))
-    stats = {"segments": 0}
+    stats = {"segments": 0, "lattice": 0, "probed": 0}
     raw = _length(pts)
     if len(pts) < 3:
         return pts, {"raw_length_m": raw, "length_m": raw, "ms": 0.0, "exact_segments": 0,
@@ -61,40 +86,149 @@ def shorten(points: np.ndarray, model: ClearanceModel, airspace: Airspace,
     pieces = _level_runs(cruise) if airspace.kind == "levels" else [cruise]
     complete = True
     out_pieces = []
+    check = _Checker(model, lattices, stats)
     for piece in pieces:
         if len(piece) >= 3:
-            piece, done = _shorten_piece(piece, model, deadline, stats)
+            piece, done = _shorten_piece(piece, check, deadline)
             complete &= done
         out_pieces.append(piece)
     joined = [head, *out_pieces, tail]
     route = _dedupe(np.vstack([p for p in joined if len(p)]))
+    if lattices and not check.survivors_keep(route):
+        return shorten(points, model, airspace, deadline)
     route = _collinear(route)
     ms = (time.perf_counter() - t0) * 1e3
     return route, {"raw_length_m": raw, "length_m": _length(route), "ms": ms,
-                   "exact_segments": stats["segments"], "complete": bool(complete)}
+                   "exact_segments": stats["segments"],
+                   "lattice_segments": stats["lattice"], "probed_segments": stats["probed"],
+                   "complete": bool(complete)}
 
 
-def _shorten_piece(P: np.ndarray, model: ClearanceModel, deadline: float,
-                   stats: dict[str, int]) -> tuple[np.ndarray, bool]:
-    P = _pull(P, model, deadline, stats)
+class _Checker:
+    """Whether candidate segments keep the margin: the lattice where it decides, a probe
+    point where it proves a refusal, the model's exact check for the rest (module
+    docstring)."""
+
+    def __init__(self, model: ClearanceModel, lattices: tuple[Lattice, ...],
+                 stats: dict[str, int]) -> None:
+        self.model = model
+        self.lattices = lattices
+        self.stats = stats
+        self.levels: dict[float, tuple[Any, ...] | None] = {}
+        self.accepted: set[tuple[float, ...]] = set()
+        # groups whose margin a point's distance can prove broken (see _sure_blocked)
+        self.probe_groups = [(w, m) for w, m, _ in model.groups if m - TOL_M > 1e-6]
+
+    def _level(self, z: float) -> tuple[Any, ...] | None:
+        """(blocked, ox, oy, res) of the first lattice with a level at ``z``."""
+        if z not in self.levels:
+            from ..geometry.freespace.lattice import GROUND_TOL_M
+
+            self.levels[z] = None
+            for lat in self.lattices:
+                for L, h in enumerate(lat.levels):
+                    if abs(h - z) <= GROUND_TOL_M:
+                        ox, oy = lat.origin
+                        self.levels[z] = (lat.blocked[L], ox, oy, lat.resolution)
+                        break
+                if self.levels[z] is not None:
+                    break
+        return self.levels[z]
+
+    def free(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Which segments the lattice accepts (at one of its levels, free there): they keep
+        the margin by its guarantee. All False without a lattice."""
+        out = np.zeros(len(A), dtype=bool)
+        if not self.lattices:
+            return out
+        from ..geometry.freespace.traverse import pairs_free
+
+        flat = np.abs(A[:, 2] - B[:, 2]) <= 1e-9
+        for z in np.unique(A[flat, 2]).tolist():
+            lv = self._level(z)
+            if lv is None:
+                continue
+            idx = np.flatnonzero(flat & (A[:, 2] == z))
+            blocked, ox, oy, res = lv
+            a, b = np.ascontiguousarray(A[idx]), np.ascontiguousarray(B[idx])
+            free = pairs_free(blocked, ox, oy, res, a, b)
+            out[idx[free]] = True
+            for p, q in zip(a[free].tolist(), b[free].tolist(), strict=True):
+                self.accepted.add((*p, *q))
+        self.stats["lattice"] += int(out.sum())
+        return out
+
+    def ok(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Which segments keep the margin: what the exact check says, decided on the
+        lattice and by probe points where they can."""
+        out = self.free(A, B)
+        open_ = ~out
+        if self.lattices and self.probe_groups and open_.any():
+            flat = open_ & (np.abs(A[:, 2] - B[:, 2]) <= 1e-9)
+            for z in np.unique(A[flat, 2]).tolist():
+                lv = self._level(z)
+                if lv is not None:
+                    self._probe(np.flatnonzero(flat & (A[:, 2] == z)), A, B, open_, *lv)
+        todo = np.flatnonzero(open_)
+        if len(todo):
+            self.stats["segments"] += len(todo)
+            out[todo] = self.model.segments_keep(A[todo], B[todo], TOL_M)
+        return out
+
+    def _probe(self, ref: np.ndarray, A: np.ndarray, B: np.ndarray, open_: np.ndarray,
+               blocked: np.ndarray, ox: float, oy: float, res: float) -> None:
+        """Close the refused candidates ``ref`` that a point of theirs proves blocked: their
+        first point deep inside the lattice's restricted cells (:data:`PROBE_DEPTH_M` from
+        the region's edge), where an obstacle within the margin is likely."""
+        from ..geometry.freespace.traverse import probe_points
+
+        a, b = np.ascontiguousarray(A[ref]), np.ascontiguousarray(B[ref])
+        depth = max(1, math.ceil(PROBE_DEPTH_M / res))
+        t = probe_points(blocked, ox, oy, res, a, b, depth)
+        (s,) = np.nonzero(t >= 0)
+        if not len(s):
+            return
+        P = a[s] + t[s, None] * (b[s] - a[s])
+        sure = s[self._sure_blocked(P)]
+        open_[ref[sure]] = False
+        self.stats["probed"] += len(sure)
+
+    def _sure_blocked(self, P: np.ndarray) -> np.ndarray:
+        """Points whose exact distance to a group is below its margin (less the tolerance,
+        with room for rounding): a segment through one does not keep the margin (its
+        clearance is at most the point's distance, and at most 0 through an obstacle)."""
+        sure = np.zeros(len(P), dtype=bool)
+        for w, m in self.probe_groups:
+            sure |= np.asarray(w.distance(P)) < m - TOL_M - 1e-6
+        return sure
+
+    def survivors_keep(self, route: np.ndarray) -> bool:
+        """Whether the lattice-accepted segments left in ``route`` keep the margin exactly."""
+        if not self.accepted:
+            return True
+        R = route.tolist()
+        idx = [k for k in range(len(R) - 1) if (*R[k], *R[k + 1]) in self.accepted]
+        if not idx:
+            return True
+        k = np.asarray(idx)
+        return bool(self.model.segments_keep(route[k], route[k + 1], TOL_M).all())
+
+
+def _shorten_piece(P: np.ndarray, check: _Checker, deadline: float
+                   ) -> tuple[np.ndarray, bool]:
+    P = _pull(P, check, deadline)
     for _ in range(ROUNDS):
         if time.perf_counter() > deadline:
             return P, False
         before = _length(P)
-        P = _relax(P, model, stats)
-        P = _pull(P, model, deadline, stats)
+        P = _relax(P, check)
+        P = _pull(P, check, deadline)
         if before - _length(P) < 1e-4 * max(before, 1.0):
             break
     return P, time.perf_counter() <= deadline
 
 
-def _ok(model: ClearanceModel, A: np.ndarray, B: np.ndarray, stats: dict[str, int]) -> np.ndarray:
-    stats["segments"] += len(A)
-    return model.segments_keep(A, B, TOL_M)
-
-
-def _pull(P: np.ndarray, model: ClearanceModel, deadline: float,
-          stats: dict[str, int]) -> np.ndarray:
+def _pull(P: np.ndarray, check: _Checker, deadline: float) -> np.ndarray:
     """Greedy string pulling: keep the farthest certified vertex from each kept one."""
     n = len(P)
     keep = [0]
@@ -104,15 +238,21 @@ def _pull(P: np.ndarray, model: ClearanceModel, deadline: float,
         j = i + 1  # the original segment is certified already
         if j_hi >= i + 2 and time.perf_counter() <= deadline:
             cand = np.arange(i + 2, j_hi + 1)
-            ok = _ok(model, np.repeat(P[i:i + 1], len(cand), 0), P[cand], stats)
-            if ok.any():
-                j = int(cand[np.flatnonzero(ok)[-1]])
+            A = np.repeat(P[i:i + 1], len(cand), 0)
+            free = check.free(A, P[cand])
+            if free.any():  # only farther candidates can change the answer
+                j = int(cand[np.flatnonzero(free)[-1]])
+                cand = cand[cand > j]
+            if len(cand):
+                ok = check.ok(A[:len(cand)], P[cand])
+                if ok.any():
+                    j = int(cand[np.flatnonzero(ok)[-1]])
         keep.append(j)
         i = j
     return P[keep]
 
 
-def _relax(P: np.ndarray, model: ClearanceModel, stats: dict[str, int]) -> np.ndarray:
+def _relax(P: np.ndarray, check: _Checker) -> np.ndarray:
     """Move interior vertices towards their neighbours' chord while both segments keep the
     margin; odd then even vertices, each set in one batch of exact checks."""
     P = P.copy()
@@ -130,7 +270,12 @@ def _relax(P: np.ndarray, model: ClearanceModel, stats: dict[str, int]) -> np.nd
         flat = cand.reshape(-1, 3)
         A = np.repeat(a, ns, 0)
         C = np.repeat(c, ns, 0)
-        ok = (_ok(model, A, flat, stats) & _ok(model, flat, C, stats)).reshape(-1, ns)
+        # a step the lattice accepts settles its vertex: only larger steps need checks
+        ok = (check.free(A, flat) & check.free(flat, C)).reshape(-1, ns)
+        first = np.where(ok.any(axis=1), ok.argmax(axis=1), ns)
+        need = (np.arange(ns)[None, :] < first[:, None]).reshape(-1)
+        if need.any():
+            ok.reshape(-1)[need] = check.ok(A[need], flat[need]) & check.ok(flat[need], C[need])
         for k, v in enumerate(idx):
             hit = np.flatnonzero(ok[k])
             if len(hit):

@@ -1,14 +1,27 @@
 """The prepared lattice of a World on disk: built once (rasterising and restricting a city at
-1 m takes tens of seconds), reloaded in seconds, never trusted blindly.
+1 m takes tens of seconds), reloaded in a fraction of a second, never trusted blindly.
 
 One file per (world, settings): a JSON header (magic, format version, the key fields, each
-array's dtype, shape, offset and CRC-32) and the arrays' raw bytes. A file whose header does
-not parse, whose version or key differs (another world, margin, resolution, levels,
-protocol, or another version of the code that prepares lattices), whose size is not what the
-header says (truncated) or whose checksums fail (corrupt) is not used: the lattice is
-rebuilt and the file rewritten. Files are written to a temporary name and renamed, so a
-crash leaves no half file under the real name. A cache directory that cannot be created or
-written gives one warning and no cache.
+array's dtype, shape, offset and CRC-32) and the arrays' raw bytes, each at an offset aligned
+to :data:`ALIGN` bytes. A reload memory-maps the file: the arrays are read-only views of the
+page cache, read only where a consumer looks, not copied. A file whose header does not parse,
+whose version or key differs (another world, margin, resolution, levels, protocol, or another
+version of the code that prepares lattices), or whose size is not what the header says
+(truncated) is not used: the lattice is rebuilt and the file rewritten. Files are written to
+a temporary name and renamed (never rewritten in place, which a memory map of the old file
+would not survive), so a crash leaves no half file under the real name. A cache directory
+that cannot be created or written gives one warning and no cache.
+
+Checksums: a CRC-32 over a memory map is still a read of every byte, so the per-array
+checksums are verified once per file version, not at every reload: the first reload of a
+file (or of a file changed since, by its inode, size and modification time) verifies every
+array's CRC-32 and then writes a stamp beside it (``lattice-*.ok``: those three and the
+header's CRC); a reload whose stamp matches the file checks the header and the size only.
+A file written by :func:`save` is stamped as it is written (its checksums are of the arrays
+in memory). A corrupt payload is therefore found the first time a file is used after it was
+written elsewhere or modified, and a file damaged in place later with its modification time
+restored would be trusted: the cache guards against crashes, copies, other versions and
+accidents, not against tampering.
 
 The directory is the option ``cache_dir`` of the planners and of traffic, else
 ``$UTM_CACHE_DIR``, else ``$XDG_CACHE_HOME/utm-toolkit`` (``~/.cache/utm-toolkit``); ``off``
@@ -21,6 +34,8 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
+import mmap
 import os
 import struct
 import tempfile
@@ -37,8 +52,11 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..world import World
 
 #: Bump when the file layout or what a lattice means changes.
-FORMAT_VERSION = 1
-MAGIC = b"UTMLAT01"
+FORMAT_VERSION = 2
+MAGIC = b"UTMLAT02"
+#: Alignment (bytes) of the header's end and of every array in the file: a mapped array is
+#: then as aligned as an allocated one (what compiled kernels expect).
+ALIGN = 64
 #: Lattices with fewer nodes are not cached.
 MIN_NODES = 4_000_000
 #: Files kept per cache directory, least recently used first out.
@@ -139,14 +157,20 @@ def _raw(a: np.ndarray) -> memoryview:
     return memoryview(a.reshape(-1).view(np.uint8))  # type: ignore[arg-type]
 
 
+def _pad(n: int) -> int:
+    return -n % ALIGN
+
+
 def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
          meta: dict[str, Any]) -> bool:
-    """Write ``arrays`` under the key ``fields``; False (and a warning) when it cannot."""
-    entries = []
+    """Write ``arrays`` under the key ``fields`` (and its stamp); False (and a warning) when
+    it cannot."""
+    entries: list[dict[str, Any]] = []
     offset = 0
     for name, a in arrays.items():
         a = np.ascontiguousarray(a)
         arrays[name] = a
+        offset += _pad(offset)
         entries.append({"name": name, "dtype": a.dtype.str, "shape": list(a.shape),
                         "offset": offset, "nbytes": int(a.nbytes),
                         "crc32": zlib.crc32(_raw(a))})
@@ -154,6 +178,7 @@ def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
     header = json.dumps({"version": FORMAT_VERSION, "code": code_digest(),
                          "key": key_text(fields), "arrays": entries, "meta": meta,
                          "data_bytes": offset}).encode()
+    header += b" " * _pad(len(MAGIC) + _LEN.size + len(header))  # JSON ignores the spaces
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -162,9 +187,13 @@ def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
             f.write(MAGIC)
             f.write(_LEN.pack(len(header)))
             f.write(header)
-            for a in arrays.values():
+            at = 0
+            for a, e in zip(arrays.values(), entries, strict=True):
+                f.write(b"\0" * (e["offset"] - at))
                 f.write(_raw(a))
+                at = e["offset"] + e["nbytes"]
         os.replace(tmp, path)
+        _stamp(path, header)
         _evict(path.parent, keep=path)
         return True
     except OSError as e:
@@ -176,22 +205,66 @@ def save(path: Path, fields: dict[str, Any], arrays: dict[str, np.ndarray],
         return False
 
 
-def _evict(directory: Path, keep: Path) -> None:
-    """Remove the least recently used files beyond :data:`MAX_FILES` (never ``keep``)."""
+def _stamp_path(path: Path) -> Path:
+    return path.with_suffix(".ok")
+
+
+def _identity(st: os.stat_result, header: bytes) -> dict[str, int]:
+    return {"ino": int(st.st_ino), "size": int(st.st_size), "mtime_ns": int(st.st_mtime_ns),
+            "header_crc32": zlib.crc32(header)}
+
+
+def _stamp(path: Path, header: bytes) -> None:
+    """Record that ``path``, as it is now, has had its checksums verified (best effort: no
+    stamp means one more verification next time)."""
+    with contextlib.suppress(OSError):
+        ident = _identity(os.stat(path), header)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".ok", dir=path.parent)
+        with os.fdopen(fd, "w") as f:
+            json.dump(ident, f)
+        os.replace(tmp, _stamp_path(path))
+
+
+def _stamped(path: Path, st: os.stat_result, header: bytes) -> bool:
     try:
-        files = sorted(directory.glob("lattice-*.bin"), key=lambda f: f.stat().st_mtime,
-                       reverse=True)
+        with open(_stamp_path(path)) as f:
+            return bool(json.load(f) == _identity(st, header))
+    except (OSError, ValueError):
+        return False
+
+
+def _used(path: Path) -> float:
+    """When a file was last used: its stamp is touched at each reload (the data file is
+    left as it is, so its stamp stays valid)."""
+    times = [path.stat().st_mtime]
+    with contextlib.suppress(OSError):
+        times.append(_stamp_path(path).stat().st_mtime)
+    return max(times)
+
+
+def _evict(directory: Path, keep: Path) -> None:
+    """Remove the least recently used files beyond :data:`MAX_FILES` (never ``keep``), and
+    stamps without a file."""
+    try:
+        files = sorted(directory.glob("lattice-*.bin"), key=_used, reverse=True)
+        for ok in directory.glob("lattice-*.ok"):
+            if not ok.with_suffix(".bin").exists():
+                with contextlib.suppress(OSError):
+                    ok.unlink()
     except OSError:
         return
     extra = [f for f in files if f != keep][max(MAX_FILES - 1, 0):]
     for f in extra:
         with contextlib.suppress(OSError):
             f.unlink()
+        with contextlib.suppress(OSError):
+            _stamp_path(f).unlink()
 
 
 def load(path: Path, fields: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
-    """The arrays and meta stored at ``path`` under exactly the key ``fields``; None when
-    there is no such file. A stale, truncated or corrupt file gives a warning and None."""
+    """The arrays (read-only, memory-mapped) and meta stored at ``path`` under exactly the
+    key ``fields``; None when there is no such file. A stale, truncated or corrupt file gives
+    a warning and None."""
     try:
         f = open(path, "rb")  # noqa: SIM115 - closed below
     except FileNotFoundError:
@@ -201,19 +274,23 @@ def load(path: Path, fields: dict[str, Any]) -> tuple[dict[str, np.ndarray], dic
                       CacheWarning, stacklevel=3)
         return None
     with f:
-        why = _check(f, path, fields)
+        try:
+            why = _check(f, path, fields)
+        except OSError as e:
+            why = f"cannot map ({e.strerror or e})"
     if isinstance(why, str):
         warnings.warn(f"lattice cache {path.name}: {why}; rebuilding it", CacheWarning,
                       stacklevel=3)
         return None
     with contextlib.suppress(OSError):
-        os.utime(path)  # recently used: evicted last
+        os.utime(_stamp_path(path))  # recently used: evicted last
     return why
 
 
 def _check(f: Any, path: Path, fields: dict[str, Any]
            ) -> str | tuple[dict[str, np.ndarray], dict[str, Any]]:
-    size = os.fstat(f.fileno()).st_size
+    st = os.fstat(f.fileno())
+    size = st.st_size
     head = f.read(len(MAGIC) + _LEN.size)
     if len(head) < len(MAGIC) + _LEN.size or head[:len(MAGIC)] != MAGIC:
         return "not a lattice cache file (corrupt)"
@@ -235,18 +312,24 @@ def _check(f: Any, path: Path, fields: dict[str, Any]
     start = len(MAGIC) + _LEN.size + n
     if size != start + data_bytes:
         return f"{size} bytes, expected {start + data_bytes} (truncated)"
+    verify = not _stamped(path, st, raw)
+    mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
     out: dict[str, np.ndarray] = {}
     try:
         for e in entries:
-            a = np.empty(tuple(e["shape"]), np.dtype(e["dtype"]))
-            if a.nbytes != e["nbytes"]:
+            dtype, shape = np.dtype(e["dtype"]), tuple(int(v) for v in e["shape"])
+            nbytes, off = int(e["nbytes"]), start + int(e["offset"])
+            count = math.prod(shape)
+            if count * dtype.itemsize != nbytes or off % ALIGN or off + nbytes > size:
                 return "array sizes disagree (corrupt)"
-            buf = _raw(a)
-            if a.nbytes and f.readinto(buf) != a.nbytes:
-                return "short read (truncated)"
-            if zlib.crc32(buf) != e["crc32"]:
+            if not nbytes:
+                out[e["name"]] = np.zeros(shape, dtype)
+                continue
+            if verify and zlib.crc32(memoryview(mm)[off:off + nbytes]) != e["crc32"]:
                 return f"checksum of {e['name']} fails (corrupt)"
-            out[e["name"]] = a
+            out[e["name"]] = np.frombuffer(mm, dtype, count, off).reshape(shape)
     except (KeyError, TypeError, ValueError) as exc:
         return f"bad array entry ({exc}) (corrupt)"
+    if verify:
+        _stamp(path, raw)
     return out, dict(header.get("meta") or {})

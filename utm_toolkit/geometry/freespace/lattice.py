@@ -384,6 +384,34 @@ def lattice_for(world: World, model: ClearanceModel, spec: LatticeSpec,
     return lat
 
 
+def known_lattices(world: World | None, grid: OccupancyGrid | None,
+                   model: ClearanceModel) -> tuple[Lattice, ...]:
+    """The certified lattices already built for this free space (none is built here): the
+    World's under ``model`` (:func:`lattice_for`, any settings) and a given grid's at a
+    margin of at least the model's largest (:func:`grid_lattice`); unreduced ones first."""
+    import json
+
+    from ..derived import entries
+
+    out: list[Lattice] = []
+    if world is not None:
+        want = {"margin_m": model.margin_m,
+                "regulation": None if model.profile is None else repr(model.profile)}
+        for key, lat in entries(world, "freespace-lattice"):
+            try:
+                fields = json.loads(str(key))
+            except (TypeError, ValueError):
+                continue
+            if lat.certified and all(fields.get(k) == v for k, v in want.items()):
+                out.append(lat)
+    if grid is not None:
+        for key, lat in entries(grid, "freespace-lattice"):
+            if lat.certified and isinstance(key, tuple) and \
+                    float(key[0]) >= model.max_margin_m - 1e-9:
+                out.append(lat)
+    return tuple(sorted(out, key=lambda lat: lat.resolution))
+
+
 def _fields(model: ClearanceModel, spec: LatticeSpec, levels: tuple[float, ...]
             ) -> dict[str, Any]:
     """The settings a World's lattice depends on (the World aside)."""

@@ -137,6 +137,54 @@ def segments_free(blocked: np.ndarray, ox: float, oy: float, res: float, pts: np
     return out
 
 
+@njit(cache=True, nogil=True)
+def pairs_free(blocked: np.ndarray, ox: float, oy: float, res: float, A: np.ndarray,
+               B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Whether each segment ``A[k]``-``B[k]`` ((S, 2+) world m, x and y used) is
+    :func:`segment_free` on one level ``blocked`` ([iy, ix]): candidate shortcuts in one
+    call."""
+    n = A.shape[0]
+    out = np.zeros(n, np.bool_)
+    for k in range(n):
+        out[k] = segment_free(blocked, ox, oy, res, A[k, 0], A[k, 1], B[k, 0], B[k, 1])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def probe_points(mask: np.ndarray, ox: float, oy: float, res: float, A: np.ndarray,
+                 B: np.ndarray, depth: int) -> np.ndarray:  # pragma: no cover - compiled
+    """For each segment ``A[s]``-``B[s]`` ((S, 2+) world m), the parameter t in [0, 1] of its
+    first point, of those sampled every half cell, whose cell and every cell within
+    ``depth`` cells of it (a square) are marked in ``mask`` ([iy, ix]); -1 for none: where
+    to look for an obstacle the segment meets (deep inside a marked region)."""
+    ny, nx = mask.shape
+    n = A.shape[0]
+    out = np.full(n, -1.0)
+    inv = 1.0 / res
+    for s in range(n):
+        dx = B[s, 0] - A[s, 0]
+        dy = B[s, 1] - A[s, 1]
+        m = int(math.ceil(2.0 * math.hypot(dx, dy) * inv)) + 1
+        for i in range(m + 1):
+            ix = int(math.floor((A[s, 0] + (i / m) * dx - ox) * inv))
+            iy = int(math.floor((A[s, 1] + (i / m) * dy - oy) * inv))
+            if not (depth <= ix < nx - depth and depth <= iy < ny - depth) \
+                    or mask[iy, ix] == 0:
+                continue
+            deep = True
+            for u in range(-depth, depth + 1):
+                for v in range(-depth, depth + 1):
+                    if mask[iy + u, ix + v] == 0:
+                        deep = False
+                        break
+                if not deep:
+                    break
+            if deep:
+                out[s] = i / m
+                break
+    return out
+
+
 def _entry(fn: Any, mask: np.ndarray, args: tuple[Any, ...]) -> Any:
     from numba import typeof
 
