@@ -125,3 +125,36 @@ def test_a_lattice_that_does_not_match_the_model_costs_time_not_the_margin() -> 
     got, _ = shorten(pts, p.clearance, p.space, math.inf, (liar,))
     assert np.array_equal(exact, got)
     assert p.clearance.route_excess(got) >= -1e-7
+
+
+def _simplify_reference(points: list[tuple[float, float, float]]) -> list[tuple[float, ...]]:
+    """The route simplification as it was written in Python (the compiled one must agree)."""
+    out: list[tuple[float, ...]] = []
+    for p in points:
+        if out and np.allclose(out[-1], p, atol=1e-9):
+            continue
+        if len(out) >= 2:
+            a, b = np.subtract(out[-1], out[-2]), np.subtract(p, out[-1])
+            scale = max(1.0, float(np.linalg.norm(a) * np.linalg.norm(b)))
+            if np.linalg.norm(np.cross(a, b)) <= 1e-9 * scale and float(np.dot(a, b)) > 0:
+                out[-1] = p
+                continue
+        out.append(p)
+    return out
+
+
+def test_route_simplification_drops_repeats_and_straight_interiors() -> None:
+    from utm_toolkit.planners.grid import simplify_route
+
+    rng = np.random.default_rng(4)
+    for trial in range(150):
+        n = int(rng.integers(1, 50))
+        if trial % 3:
+            steps = rng.integers(-1, 2, (n, 3)) * rng.choice([0, 1, 1], (n, 1))
+            P = np.cumsum(steps, axis=0) * 0.5 + 100.0
+        else:
+            P = rng.normal(0, 10, (n, 3))
+        pts = [tuple(map(float, v)) for v in P]
+        assert simplify_route(pts) == _simplify_reference(pts)
+    assert simplify_route([(0, 0, 0), (1, 0, 0), (2, 0, 0), (2, 0, 0), (2, 1, 0)]) == \
+        [(0, 0, 0), (2, 0, 0), (2, 1, 0)]

@@ -49,14 +49,20 @@ class _Index:
         cs = np.zeros((M, 3))
         rs = np.zeros(M)
         self.prisms = PrismArrays(M)
+        # boxes (what cities are made of) in bulk, the other shapes one by one
+        box = np.fromiter((b.analytic_box for b in buildings), bool, M)
+        if box.any():
+            ib = np.flatnonzero(box)
+            T = np.array([buildings[i].box_transform for i in ib.tolist()], float)
+            self.typ[ib] = _BOX
+            self.c[ib] = T[:, :3, 3]
+            self.R[ib] = T[:, :3, :3]
+            self.e[ib] = np.array([buildings[i].box_extents for i in ib.tolist()], float) / 2
+            cs[ib], rs[ib] = self.c[ib], np.linalg.norm(self.e[ib], axis=1)
         for i, b in enumerate(buildings):
-            if b.is_box and b.box_extents is not None and b.box_transform is not None:
-                self.typ[i] = _BOX
-                self.c[i] = b.box_transform[:3, 3]
-                self.R[i] = b.box_transform[:3, :3]
-                self.e[i] = np.asarray(b.box_extents) / 2
-                cs[i], rs[i] = self.c[i], float(np.linalg.norm(self.e[i]))
-            elif b.cylinder is not None and b.cylinder_transform is not None:
+            if box[i]:
+                continue
+            if b.cylinder is not None and b.cylinder_transform is not None:
                 self.typ[i] = _CYL
                 self.c[i] = b.cylinder_transform[:3, 3]
                 self.R[i] = b.cylinder_transform[:3, :3]

@@ -49,11 +49,10 @@ import numpy as np
 from ..errors import InputError, ResourceError, WorldError
 from ..io.inputs import shown
 from ..io.limits import BUILDING_BYTES, MAX_BUILDINGS, MAX_COORD_M, MAX_LEVELS, check_memory
-from ._fcl import _fcl_object, _fcl_segment
-from ._index import _Index
 from .building import Building
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ._index import _Index
     from .georef import Georef
     from .grid import OccupancyGrid
 
@@ -253,6 +252,8 @@ class World:
         """The spatial index of the buildings (derived data of this World)."""
         from .derived import derived
 
+        from ._index import _Index  # compiled kernels: imported when first asked
+
         return derived(self, "index", None, lambda: _Index(self.buildings))
 
     def distance(self, points: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
@@ -322,6 +323,8 @@ class World:
         def build() -> tuple[Any, list[Any]]:
             import fcl
 
+            from ._fcl import _fcl_object
+
             objs = [_fcl_object(b) for b in self.buildings]
             mgr = fcl.DynamicAABBTreeCollisionManager()
             if objs:
@@ -357,6 +360,8 @@ class World:
     def segment_clearance_fcl(self, a: Sequence[float], b: Sequence[float]) -> float:
         """Segment distance computed by FCL alone (capsule of radius ~0; slow reference)."""
         import fcl
+
+        from ._fcl import _fcl_segment
 
         seg = _fcl_segment(np.asarray(a, float), np.asarray(b, float))
         req = fcl.DistanceRequest(enable_signed_distance=True)

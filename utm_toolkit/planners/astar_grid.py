@@ -78,13 +78,16 @@ class _GridAStar(GridPlanner):
         self._ws = None
 
     def warm_up(self) -> None:
-        from ._astar_core import warm_up
-
-        warm_up()
+        # only the kernel this configuration runs: loading a compiled kernel from numba's
+        # cache costs a fresh process tens of milliseconds each
         if self._jps:
             from ._jps_core import warm_up as warm_jps
 
             warm_jps()
+        else:
+            from ._astar_core import warm_up
+
+            warm_up()
 
     @property
     def _jps(self) -> bool:

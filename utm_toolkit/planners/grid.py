@@ -115,20 +115,12 @@ class SearchOutcome:
 
 def simplify_route(points: list[Point3]) -> list[Point3]:
     """Drop repeated points and interior points of straight runs (length unchanged)."""
-    out: list[Point3] = []
-    for p in points:
-        if out and np.allclose(out[-1], p, atol=1e-9):
-            continue
-        if len(out) >= 2:
-            a = np.subtract(out[-1], out[-2])
-            b = np.subtract(p, out[-1])
-            cr = np.cross(a, b)
-            scale = max(1.0, float(np.linalg.norm(a) * np.linalg.norm(b)))
-            if np.linalg.norm(cr) <= 1e-9 * scale and float(np.dot(a, b)) > 0:
-                out[-1] = p
-                continue
-        out.append(p)
-    return out
+    from ..geometry.freespace.traverse import simplified
+
+    if len(points) < 2:
+        return list(points)
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    return [points[int(i)] for i in simplified(P)]
 
 
 # ============================================================================ the base

@@ -123,17 +123,24 @@ def world_digest(world: World) -> str:
 
         put(tuple(world.bounds))
         put(tuple(world.levels))
+        nan3, nan44 = (math.nan,) * 3, np.full((4, 4), math.nan)
         for group in (world.buildings, world.zones):
             put(len(group))
-            for b in group:
-                put((b.kind, tuple(b.also), bool(b.is_box), b.box_extents, b.cylinder,
-                     b.base_m, b._top))
-                put(None if b.box_transform is None else np.asarray(b.box_transform, float))
-                put(None if b.cylinder_transform is None
-                    else np.asarray(b.cylinder_transform, float))
+            # the whole group in a few arrays (a city's 35 000 buildings in milliseconds)
+            put("\x1f".join(f"{b.kind}\x1e{' '.join(b.also)}" for b in group))
+            put(np.array([(bool(b.is_box), *(b.box_extents or nan3),
+                           *(b.cylinder or nan3[:2]), b.base_m,
+                           math.nan if b._top is None else b._top) for b in group], float))
+            put(np.array([nan44 if b.box_transform is None else b.box_transform
+                          for b in group], float).reshape(-1, 16))
+            put(np.array([nan44 if b.cylinder_transform is None else b.cylinder_transform
+                          for b in group], float).reshape(-1, 16))
+            for k, b in enumerate(group):
                 if b.footprint is not None:
+                    put(k)
                     h.update(b.footprint.wkb)
                 elif not (b.analytic_box or b.is_cylinder):
+                    put(k)
                     m = b.mesh
                     put(np.asarray(m.vertices, float))
                     put(np.asarray(m.faces, np.int64))

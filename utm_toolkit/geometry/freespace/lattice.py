@@ -506,9 +506,9 @@ def _ensure_extras(lat: Lattice, spec: LatticeSpec, fields: dict[str, Any],
 
 
 def _to_arrays(lat: Lattice) -> dict[str, np.ndarray]:
-    """What the disk cache keeps of a lattice: restrictions and the occupancy (bit-packed)."""
-    return {"blocked": lat.blocked, "between": lat.between,
-            "occupancy": np.packbits(lat.grid.data.reshape(-1))}
+    """What the disk cache keeps of a lattice: restrictions and the occupancy, as they are in
+    memory (a reload maps them, unpacking nothing)."""
+    return {"blocked": lat.blocked, "between": lat.between, "occupancy": lat.grid.data}
 
 
 def _meta(lat: Lattice) -> dict[str, Any]:
@@ -527,8 +527,9 @@ def _from_arrays(arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any],
     altitudes (so its column masks are the conservative band ones; terminals then rely on
     the exact checks against the World, as they do wherever the grid refuses)."""
     shape = tuple(int(v) for v in meta["shape"])
-    n = shape[0] * shape[1] * shape[2]
-    occ = np.unpackbits(arrays["occupancy"], count=n).reshape(shape).astype(bool)
+    occ = arrays["occupancy"]
+    if occ.shape != shape or occ.dtype != np.bool_:
+        raise ValueError("the occupancy does not match the grid")
     grid = OccupancyGrid(occ, float(meta["resolution"]), tuple(meta["origin"]),
                          tuple(float(v) for v in meta["levels"]), source=str(meta["source"]),
                          vertical=str(meta["vertical"]), reduce_factor=int(meta["reduce_factor"]),

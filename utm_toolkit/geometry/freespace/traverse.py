@@ -185,6 +185,39 @@ def probe_points(mask: np.ndarray, ox: float, oy: float, res: float, A: np.ndarr
     return out
 
 
+@njit(cache=True, nogil=True)
+def simplified(P: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Indices of the points of the polyline ``P`` ((N, 3) m) left when repeated points
+    (``numpy.allclose`` with ``atol=1e-9``) and interior points of straight runs (cross
+    product within 1e-9 of the segments' lengths' product, same direction) are dropped, in
+    one pass, each point tested against the last two kept (the last replaced while the run
+    goes straight): the length is unchanged."""
+    n = P.shape[0]
+    keep = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        if m:
+            j = keep[m - 1]
+            if (abs(P[j, 0] - P[i, 0]) <= 1e-9 + 1e-5 * abs(P[i, 0])
+                    and abs(P[j, 1] - P[i, 1]) <= 1e-9 + 1e-5 * abs(P[i, 1])
+                    and abs(P[j, 2] - P[i, 2]) <= 1e-9 + 1e-5 * abs(P[i, 2])):
+                continue
+        if m >= 2:
+            j, k = keep[m - 1], keep[m - 2]
+            a0, a1, a2 = P[j, 0] - P[k, 0], P[j, 1] - P[k, 1], P[j, 2] - P[k, 2]
+            b0, b1, b2 = P[i, 0] - P[j, 0], P[i, 1] - P[j, 1], P[i, 2] - P[j, 2]
+            c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+            scale = max(1.0, math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+                        * math.sqrt(b0 * b0 + b1 * b1 + b2 * b2))
+            if math.sqrt(c0 * c0 + c1 * c1 + c2 * c2) <= 1e-9 * scale and \
+                    a0 * b0 + a1 * b1 + a2 * b2 > 0.0:
+                keep[m - 1] = i
+                continue
+        keep[m] = i
+        m += 1
+    return keep[:m].copy()
+
+
 def _entry(fn: Any, mask: np.ndarray, args: tuple[Any, ...]) -> Any:
     from numba import typeof
 

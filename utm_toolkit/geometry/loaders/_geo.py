@@ -35,7 +35,6 @@ import numpy as np
 from ...errors import WorldError
 from ..building import Building, polygons_of
 from ..georef import Georef, parse_bbox
-from ..raster import parse_levels
 from ..world import CEILING_M, PAPER_LEVELS, LoadReport, World
 from . import LoadOptions
 from ._tags import (
@@ -96,6 +95,8 @@ def geo_options(options: LoadOptions) -> tuple[tuple[float, float, float, float]
 
     level = positive(options.level_height_m, LEVEL_HEIGHT_M, "--level-height")
     default = positive(options.default_height_m, DEFAULT_HEIGHT_M, "--default-height")
+    from ..raster import parse_levels  # with the rasteriser's kernels: when asked
+
     levels = PAPER_LEVELS if options.levels is None else parse_levels(options.levels)
     return bbox, level, default, levels
 

@@ -28,7 +28,6 @@ from ...io.limits import (
 )
 from ...io.outputs import atomic_write, check_output_dir
 from ..grid import OccupancyGrid, check_allocation
-from ..raster import parse_levels as _parse_levels
 from ..world import world_from_grid
 from . import LoadOptions, Source
 
@@ -337,7 +336,9 @@ def parse_levels(spec: str | float | Sequence[float], what: str = "levels"
                  ) -> tuple[float, ...]:
     """``"55:115:10"`` (inclusive), ``"55,65,75"``, one number or a sequence -> level
     altitudes (m); :func:`utm_toolkit.geometry.raster.parse_levels` with map errors."""
-    return _parse_levels(spec, what, error=MapFormatError)
+    from ..raster import parse_levels as levels_of  # with its kernels: when asked
+
+    return levels_of(spec, what, error=MapFormatError)
 
 
 #: numpy dtype kinds an occupancy array may have: bool, signed, unsigned, float.
