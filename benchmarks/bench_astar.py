@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from utm_toolkit.geometry.freespace.lattice import pad_flat
 from utm_toolkit.geometry.loaders.occupancy import load_map_stack
 from utm_toolkit.paper import PAPER_GOALS, paper_maps_dir
 from utm_toolkit.planners._astar_core import HEURISTICS, Workspace, warm_up
-from utm_toolkit.planners.grid import pad_flat
 
 Query = tuple[int, int]  # flat start, flat goal
 

@@ -196,3 +196,53 @@ def test_traffic_and_astar3d_share_one_lattice_and_one_file(tmp_path: Path,
                  make_planner("astar3d", cache_dir=str(tmp_path), heuristic="octile"))
         again = build_lattice(fresh, 3.0, cache_dir=str(tmp_path))
     assert r.solved and np.array_equal(again.blocked, lat_t.blocked)
+
+
+def test_a_reload_maps_the_file_and_checks_its_checksums_once(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch
+                                                               ) -> None:
+    """A reloaded lattice's arrays are read-only views of the file (nothing copied); its
+    CRCs are verified by the first reload of a file version, then trusted by its stamp."""
+    import mmap
+    import zlib
+
+    _plan(tmp_path)
+    crcs = []
+    real = zlib.crc32
+    monkeypatch.setattr(lc.zlib, "crc32", lambda b, *a: crcs.append(1) or real(b, *a))
+    (f,) = _files(tmp_path)
+    lc._stamp_path(f).unlink()  # as if written elsewhere: verified at the next reload
+    _, lat = _plan(tmp_path)
+    verified = len(crcs)
+    assert verified >= 3  # blocked, between, occupancy (and the bit planes)
+    base = lat.blocked.base
+    while base is not None and not isinstance(base, mmap.mmap):
+        base = getattr(base, "base", None) or getattr(base, "obj", None)
+    assert isinstance(base, mmap.mmap) and not lat.blocked.flags.writeable
+    _plan(tmp_path)
+    assert len(crcs) == verified + 1  # only the stamp's header CRC
+
+
+def test_components_are_kept_beside_other_consumers_arrays(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch
+                                                          ) -> None:
+    """OMPL's lattice validity adds each level's components to the file astar2d wrote (its
+    bit planes kept), and a new process reloads both without labelling again."""
+    world = generate_city(3, CityParams(size_m=300))
+    p = Problem(START, GOAL, world=world, margin_m=3.0)
+    make_planner("astar2d", cache_dir=str(tmp_path), heuristic="octile").prepare(p)
+    make_planner("rrtconnect", cache_dir=str(tmp_path), validity="lattice").prepare(p)
+    (f,) = _files(tmp_path)
+    n = int.from_bytes(f.read_bytes()[8:16], "little")
+    names = {e["name"] for e in json.loads(f.read_bytes()[16:16 + n])["arrays"]}
+    assert any(k.startswith("jps_") for k in names) and "labels_0_count" in names
+    from scipy import ndimage
+
+    with monkeypatch.context() as m:
+        _no_rebuild(m)
+        m.setattr(ndimage, "label", lambda *a, **k: pytest.fail("labelled again"))
+        fresh = generate_city(3, CityParams(size_m=300))
+        q = Problem(START, GOAL, world=fresh, margin_m=3.0)
+        r = plan(q, make_planner("rrtconnect", cache_dir=str(tmp_path), validity="lattice"))
+    assert r.solved
+    assert _files(tmp_path) == [f]

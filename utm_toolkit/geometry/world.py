@@ -250,9 +250,8 @@ class World:
     # ------------------------------------------------------------------ queries
     def _index(self) -> _Index:
         """The spatial index of the buildings (derived data of this World)."""
-        from .derived import derived
-
         from ._index import _Index  # compiled kernels: imported when first asked
+        from .derived import derived
 
         return derived(self, "index", None, lambda: _Index(self.buildings))
 

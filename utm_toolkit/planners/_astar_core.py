@@ -421,6 +421,20 @@ class Workspace:
         self.heap = np.empty(2 << 12, np.float64)  # interleaved (f, node) pairs
         self._marked: np.ndarray | None = None  # the padded blocked array stamped last
 
+    def ready(self, blocked_p: np.ndarray) -> None:
+        """Mark the restricted cells of ``blocked_p`` (a padded flat restriction array) in
+        the stamps, once per array; the first time, touch every page of the workspace too
+        (the operating system maps them on first write)."""
+        if self._marked is blocked_p:
+            return
+        if self._marked is None:
+            self.g.fill(math.inf)
+            self.parent.fill(-1)
+        self.stamp[:] = 0
+        self.stamp[blocked_p != 0] = BLOCKED_MARK
+        self.query = 0
+        self._marked = blocked_p
+
     def to_padded(self, L: int, iy: int, ix: int) -> int:
         _, nyp, nxp = self.padded
         return ((L + 1) * nyp + iy + 1) * nxp + ix + 1
@@ -437,11 +451,7 @@ class Workspace:
         cost (legs included), the path as an ``(N, 3)`` array of unpadded cells (empty if
         none) and which start and goal it joins. ``last_search_ms`` is the search alone.
         """
-        if self._marked is not blocked_p:
-            self.stamp[:] = 0
-            self.stamp[blocked_p != 0] = BLOCKED_MARK
-            self.query = 0
-            self._marked = blocked_p
+        self.ready(blocked_p)
         self.query += 1
         if 2 * self.query + 1 >= BLOCKED_MARK:
             self.stamp[self.stamp != BLOCKED_MARK] = 0

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .base import NO_PATH, SOLVED, TIMEOUT, Option, PlannerSpecs, Status
+from .base import NO_PATH, SOLVED, TIMEOUT, Option, PlannerSpecs, Problem, Status
 from .grid import GRID_OPTIONS, GridPlanner, GridQuery, Lattice, SearchOutcome
 
 #: The arrays of a JumpBits, in its constructor's order (after the shape).
@@ -139,6 +139,13 @@ class _GridAStar(GridPlanner):
         status, info = _outcome(query, cost, timed_out, si, gi)
         info.update(search="jps", jps_records=records)
         return SearchOutcome(status, self.cell_centres(lat, path), si, gi, exp, ms, info)
+
+    def ready(self, lat: Lattice, problem: Problem) -> None:
+        super().ready(lat, problem)
+        if not self._jps:
+            # the workspace allocated, its pages touched and the lattice's restrictions
+            # marked in it: the first query then pays for its search alone
+            self._workspace(lat.shape).ready(lat.padded_blocked)
 
     def _workspace(self, shape: tuple[int, int, int]) -> Any:
         from ._astar_core import Workspace

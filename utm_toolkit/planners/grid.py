@@ -143,6 +143,19 @@ class GridPlanner(BasePlanner):
     def warm_up(self) -> None:
         """Compile or load the kernel before any clock starts (default: nothing to do)."""
 
+    def ready(self, lat: Lattice, problem: Problem) -> None:
+        """What a query on ``lat`` needs that is preparation, not query, done before the
+        clock starts: the spatial index of the problem's obstacles (the terminals' exact
+        checks), built once per World, and the compiled route simplification loaded;
+        subclasses add their workspaces."""
+        from ..geometry.freespace.traverse import simplified
+
+        simplified(np.zeros((1, 3)))
+        model = problem.clearance
+        if model is not None:
+            for w, _, _ in model.groups:
+                w._index()
+
     # ------------------------------------------------------------------ preparation
     @property
     def three_d(self) -> bool:
@@ -256,6 +269,7 @@ class GridPlanner(BasePlanner):
         self.check_airspace(problem)
         lat = self.prepare(problem)
         self.warm_up()
+        self.ready(lat, problem)
         t0 = time.perf_counter()
         term = self.termination(problem, termination)
         try:

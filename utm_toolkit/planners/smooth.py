@@ -116,8 +116,11 @@ class _Checker:
         self.stats = stats
         self.levels: dict[float, tuple[Any, ...] | None] = {}
         self.accepted: set[tuple[float, ...]] = set()
-        # groups whose margin a point's distance can prove broken (see _sure_blocked)
-        self.probe_groups = [(w, m) for w, m, _ in model.groups if m - TOL_M > 1e-6]
+        # groups whose margin a point's distance can prove broken (see _sure_blocked): a
+        # margin above the tolerance, or obstacles whose segment clearance is signed like
+        # their points' distance (analytic boxes)
+        self.probe_groups = [(w, m) for w, m, _ in model.groups
+                             if m - TOL_M > 1e-6 or all(b.analytic_box for b in w.buildings)]
 
     def _level(self, z: float) -> tuple[Any, ...] | None:
         """(blocked, ox, oy, res) of the first lattice with a level at ``z``."""
@@ -196,7 +199,8 @@ class _Checker:
     def _sure_blocked(self, P: np.ndarray) -> np.ndarray:
         """Points whose exact distance to a group is below its margin (less the tolerance,
         with room for rounding): a segment through one does not keep the margin (its
-        clearance is at most the point's distance, and at most 0 through an obstacle)."""
+        clearance is at most the point's signed distance, and at most 0 through any
+        obstacle)."""
         sure = np.zeros(len(P), dtype=bool)
         for w, m in self.probe_groups:
             sure |= np.asarray(w.distance(P)) < m - TOL_M - 1e-6

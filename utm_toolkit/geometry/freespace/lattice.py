@@ -217,6 +217,32 @@ class Lattice:
         _, labels = self.labels(L)
         return 1 if labels is None else int(labels[iy, ix])
 
+    def label_arrays(self) -> dict[str, np.ndarray]:
+        """Every level's components as arrays for the disk cache (:data:`LABELS`)."""
+        out: dict[str, np.ndarray] = {}
+        for L in range(self.n_levels):
+            n, labels = self.labels(L)
+            out[f"labels_{L}_count"] = np.array([n], np.int64)
+            out[f"labels_{L}"] = np.zeros(0, np.uint8) if labels is None else labels
+        return out
+
+    def restore_labels(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Put back the components :meth:`label_arrays` stored (what is there of them)."""
+        from ..derived import derived
+
+        for L in range(self.n_levels):
+            count, labels = arrays.get(f"labels_{L}_count"), arrays.get(f"labels_{L}")
+            if count is None or labels is None or count.shape != (1,):
+                continue
+            n = int(count[0])
+            if labels.size == 0 and n <= 1:
+                value: tuple[int, np.ndarray | None] = (n, None)
+            elif labels.shape == self.shape[1:] and labels.dtype.kind in "ui":
+                value = (n, labels)
+            else:
+                continue
+            derived(self, "lattice:labels", int(L), lambda v=value: v)  # type: ignore[misc]
+
     def has_labels(self, L: int) -> bool:
         """Whether level ``L``'s components are computed already."""
         from ..derived import peek
@@ -231,6 +257,12 @@ class Lattice:
         k = self.grid.reduce_factor
         return (f"the grid is not a multiple of --reduce {k}: {pad[1]} column(s) on the east "
                 f"and {pad[0]} row(s) on the north edge were padded as occupied")
+
+
+#: The connected components of every level kept in the disk cache beside the lattice
+#: (:data:`Extras`): what OMPL's lattice validity needs, a fraction of a second per level
+#: to label again.
+LABELS: Extras = (Lattice.label_arrays, Lattice.restore_labels)
 
 
 def pad_flat(a: np.ndarray, value: int = 1) -> np.ndarray:
@@ -468,7 +500,7 @@ def _load_or_build(world: World, model: ClearanceModel, spec: LatticeSpec,
         arrays, meta = got
         try:
             lat = _from_arrays(arrays, meta, (time.perf_counter() - t0) * 1e3)
-            lat.__dict__["_disk_arrays"] = set(arrays)
+            lat.__dict__["_disk_arrays"] = arrays
             if extras is not None:
                 extras[1](lat, arrays)
             return lat
@@ -480,7 +512,7 @@ def _load_or_build(world: World, model: ClearanceModel, spec: LatticeSpec,
     if extras is not None:
         arrays.update(extras[0](lat))
     lc.save(path, fields, arrays, _meta(lat))
-    lat.__dict__["_disk_arrays"] = set(arrays)
+    lat.__dict__["_disk_arrays"] = arrays
     return lat
 
 
@@ -494,15 +526,16 @@ def _ensure_extras(lat: Lattice, spec: LatticeSpec, fields: dict[str, Any],
     if have is None:
         return
     more = extras[0](lat)
-    if set(more) <= have:
+    if set(more) <= set(have):
         return
     directory = lc.cache_dir(spec.cache)
     if directory is None:
         return
-    arrays = _to_arrays(lat)
-    arrays.update(more)
+    # every consumer's arrays kept (the file's mapped ones are read from the old file,
+    # which the rename below leaves intact for its maps)
+    arrays = {**have, **_to_arrays(lat), **more}
     lc.save(lc.path_for(directory, fields), fields, arrays, _meta(lat))
-    lat.__dict__["_disk_arrays"] = set(arrays)
+    lat.__dict__["_disk_arrays"] = arrays
 
 
 def _to_arrays(lat: Lattice) -> dict[str, np.ndarray]:

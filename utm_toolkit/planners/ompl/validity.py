@@ -212,13 +212,15 @@ class LatticeValidity:
         return float(self.config["lattice_resolution_m"]) or DEFAULT_RESOLUTION_M
 
     def _lattice(self, problem: Problem) -> Lattice:
-        from ...geometry.freespace.lattice import LatticeSpec, lattice_for
+        from ...geometry.freespace.lattice import LABELS, LatticeSpec, lattice_for
 
         world, model = problem.world, problem.clearance
         assert world is not None and model is not None
         levels = tuple(problem.space.levels_within(world.levels))
+        # the levels' components kept in the disk cache beside the lattice
         return lattice_for(world, model, LatticeSpec(self.resolution_m, levels, False,
-                                                     cache=str(self.config["cache_dir"])))
+                                                     cache=str(self.config["cache_dir"])),
+                           extras=LABELS)
 
     def prepared(self, problem: Problem) -> bool:
         from ...geometry.derived import peek
