@@ -34,24 +34,25 @@ def _ground_pairs(world, n: int, seed: int) -> list[tuple[tuple, tuple]]:  # typ
 
 
 def _checks_table(world, n_states: int) -> tuple[list[str], float]:  # type: ignore[no-untyped-def]
-    from utm_toolkit.planners import ompl_rrt
     from utm_toolkit.planners.base import Problem
+    from utm_toolkit.planners.ompl.field import build_field, make_checker
 
     prob = Problem(start=(0, 0, 0), goal=(1, 1, 0), world=world, margin_m=MARGIN_M)
-    ex = ompl_rrt._excess(prob)
+    ex = prob.clearance
+    assert ex is not None
     b = world.bounds
     lo, hi = np.array(b[:3]), np.array(b[3:])
     t = time.perf_counter()
-    fld = ompl_rrt._build_field(ex, lo, hi, 500_000, h_min=0.25, tau=2.0)  # as planners
+    fld = build_field(ex, lo, hi, 500_000, h_min=0.25, tau=2.0)  # as planners
     field_s = time.perf_counter() - t
     stats: dict = {}
-    check = ompl_rrt._make_checker(fld, ex, 1.0, stats)
+    check = make_checker(fld, ex, 1.0, stats)
     rng = np.random.default_rng(0)
     P = lo + rng.random((n_states, 3)) * (hi - lo)
     states = [tuple(p) for p in P]  # indexable like an OMPL state
 
     def per_state_exact(s) -> bool:  # type: ignore[no-untyped-def]
-        return bool(ex.points(np.array([[s[0], s[1], s[2]]]))[0] >= 1.0)
+        return bool(ex.excess_points(np.array([[s[0], s[1], s[2]]]))[0] >= 1.0)
 
     rows = []
     rates = {}
@@ -64,7 +65,7 @@ def _checks_table(world, n_states: int) -> tuple[list[str], float]:  # type: ign
         dt = time.perf_counter() - t
         rates[label] = len(sub) / dt
     t = time.perf_counter()
-    ex.points(P)
+    ex.excess_points(P)
     rates["world.distance vectorised (batch)"] = n_states / (time.perf_counter() - t)
     base = rates["exact world.distance per state"]
     for label, r in rates.items():
@@ -78,9 +79,10 @@ def _checks_table(world, n_states: int) -> tuple[list[str], float]:  # type: ign
 
 def run(quick: bool = False) -> str:
     """Run the benchmark and return the printed table."""
+    from utm_toolkit.geometry import derived
     from utm_toolkit.geometry.loaders.city import generate_city
     from utm_toolkit.planners.base import Problem
-    from utm_toolkit.planners.ompl_rrt import available_planners, ompl_unavailable_reason
+    from utm_toolkit.planners.ompl import available_planners, ompl_unavailable_reason
     from utm_toolkit.planners.run import plan
 
     reason = ompl_unavailable_reason()
@@ -103,9 +105,7 @@ def run(quick: bool = False) -> str:
                  f"time budget {budget:g} s; medians over runs")
     lines.append(f"  {'planner':16s} {'solved':>7s} {'time ms':>9s} {'length m':>9s} "
                  f"{'clear m':>8s} {'states':>7s} {'checks/s':>10s} {'field ms':>9s}")
-    from utm_toolkit.planners import ompl_rrt
-
-    ompl_rrt._FIELD_CACHE.clear()  # the first planner pays the field, as a user would
+    derived.clear(world, "ompl-field")  # the first planner pays the field, as a user would
     for n in names:
         times, lengths, clears, states, rates, fields = [], [], [], [], [], []
         ok = 0

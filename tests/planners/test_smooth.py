@@ -158,3 +158,43 @@ def test_route_simplification_drops_repeats_and_straight_interiors() -> None:
         assert simplify_route(pts) == _simplify_reference(pts)
     assert simplify_route([(0, 0, 0), (1, 0, 0), (2, 0, 0), (2, 0, 0), (2, 1, 0)]) == \
         [(0, 0, 0), (2, 0, 0), (2, 1, 0)]
+
+
+def test_a_raw_grid_is_shortened_as_exactly_on_its_own_cells() -> None:
+    """A grid and the World of its columns, no margin: the cells decide most checks (a
+    candidate crossing no column's cell keeps the margin of 0, one with a point inside a
+    cell does not) and the route is the exact shortening's."""
+    from utm_toolkit.geometry.freespace.lattice import grid_obstacles, known_lattices
+    from utm_toolkit.geometry.grid import OccupancyGrid
+    from utm_toolkit.geometry.world import world_from_grid
+    from utm_toolkit.planners.certify import route_points
+    from utm_toolkit.planners.smooth import shorten
+
+    rng = np.random.default_rng(3)
+    data = np.zeros((2, 120, 120), bool)
+    for _ in range(40):
+        x, y = rng.integers(5, 105, 2)
+        w, h = rng.integers(3, 14, 2)
+        data[0, y:y + h, x:x + w] = True
+        if rng.random() < 0.5:
+            data[1, y:y + h, x:x + w] = True  # columns rise from the ground
+    data[:, :6, :6] = data[:, -6:, -6:] = False
+    g = OccupancyGrid(data, 1.0, (0.0, 0.0), (30.0, 40.0))
+    w = world_from_grid(g)
+    cols = grid_obstacles(w, g)
+    assert cols is not None and np.array_equal(cols[0], data.any(axis=0))
+    assert grid_obstacles(World.from_boxes([(50, 50, 0, 60, 60, 30)]), g) is None
+    for airspace in ("levels", "band:25,45"):
+        p = Problem((2.5, 2.5, 0.0), (117.5, 117.5, 0.0), grid=g, world=w, margin_m=0.0,
+                    airspace=airspace)
+        r = plan(p, "astar3d", smooth=False)
+        assert r.solved
+        model = p.clearance
+        assert model is not None
+        lats = known_lattices(w, g, model)
+        pts = route_points(r, p)
+        exact, s0 = shorten(pts, model, p.space, math.inf)
+        fast, s1 = shorten(pts, model, p.space, math.inf, lats, (g, cols))
+        assert np.array_equal(exact, fast)
+        assert s1["exact_segments"] < s0["exact_segments"]
+        assert plan(p, "astar3d").length_m == pytest.approx(s0["length_m"], abs=1e-9)

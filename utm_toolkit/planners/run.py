@@ -66,15 +66,19 @@ def smooth_result(result: PlanResult, problem: Problem) -> PlanResult:
     import dataclasses
     import time
 
-    from ..geometry.freespace.lattice import known_lattices
+    from ..geometry.freespace.lattice import grid_obstacles, known_lattices
     from .base import route_length
     from .certify import route_points
     from .smooth import shorten
 
     deadline = time.perf_counter() + 0.25 * problem.time_budget_s
     lattices = known_lattices(problem.world, problem.grid, model)
+    # a World of the grid's own columns without a margin: its cells decide exactly
+    columns = grid_obstacles(problem.world, problem.grid) if lattices and \
+        model.max_margin_m == 0 else None
     pts, summary = shorten(route_points(result, problem), model, problem.space, deadline,
-                           lattices)
+                           lattices, (problem.grid, columns)
+                           if columns and problem.grid is not None else None)
     info = dict(result.info, smoothing=dict(summary, planner_ms=result.time_ms))
     return dataclasses.replace(result, waypoints=tuple(map(tuple, pts)),
                                length_m=route_length(pts), time_ms=result.time_ms + summary["ms"],

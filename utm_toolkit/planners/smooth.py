@@ -22,6 +22,9 @@ candidate shortcuts, and the exact check runs only on what it leaves open:
 
 - a candidate at one level that is free on that level of the lattice keeps the margin by
   the lattice's guarantee (every point of a free cell's square keeps it);
+- in a World made of a grid's columns without a margin (a raw grid), one that crosses no
+  cell whose column reaches its altitude keeps the margin of 0 (those cells' squares are the
+  obstacles there);
 - one that the lattice refuses is refused for certain when a probe point of it (its first
   point deep inside the lattice's restricted cells) is closer to an obstacle than the margin
   (the segment's excess is at most its points');
@@ -53,6 +56,7 @@ from ..geometry.freespace.traverse import SHORTEN_ROUNDS, SHORTEN_STEPS, SHORTEN
 if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.clearance import ClearanceModel
     from ..geometry.freespace.lattice import Lattice
+    from ..geometry.grid import OccupancyGrid
     from .base import Airspace
 
 #: Later vertices string pulling tests from each vertex (one batch of exact checks).
@@ -66,27 +70,31 @@ PROBE_DEPTH_M = 2.0
 
 
 def shorten(points: np.ndarray, model: ClearanceModel, airspace: Airspace,
-            deadline: float, lattices: tuple[Lattice, ...] = ()
+            deadline: float, lattices: tuple[Lattice, ...] = (),
+            columns: tuple[OccupancyGrid, tuple[np.ndarray, ...]] | None = None
             ) -> tuple[np.ndarray, dict[str, Any]]:
     """The shortened route (N, 3) and a summary (``raw_length_m``, ``length_m``, ``ms``,
     ``exact_segments`` checked exactly, ``lattice_segments`` accepted on a lattice,
     ``probed_segments`` refused by a probe point, ``complete``: False when the deadline cut
     it short). ``lattices``: certified lattices of the problem's free space to decide most
-    checks on (none: every check exact)."""
+    checks on (none: every check exact). ``columns``: a grid and, per level, the cells whose
+    obstacles are the World's at that altitude
+    (:func:`~utm_toolkit.geometry.freespace.lattice.grid_obstacles`), for a margin of 0: a
+    candidate crossing none of them is accepted too."""
     t0 = time.perf_counter()
     pts = _dedupe(np.asarray(points, dtype=float).reshape(-1, 3))
     stats = {"segments": 0, "lattice": 0, "probed": 0}
     raw = _length(pts)
     if len(pts) < 3:
         return pts, {"raw_length_m": raw, "length_m": raw, "ms": 0.0, "exact_segments": 0,
-                     "complete": True}
+                     "lattice_segments": 0, "probed_segments": 0, "complete": True}
     a, b = _columns(pts)
     head, cruise, tail = pts[:a], pts[a:b + 1], pts[b + 1:]
     # in levels airspace each run on one level is shortened on its own (levels kept)
     pieces = _level_runs(cruise) if airspace.kind == "levels" else [cruise]
     complete = True
     out_pieces = []
-    check = _Checker(model, lattices, stats)
+    check = _Checker(model, lattices, stats, columns)
     for piece in pieces:
         if len(piece) >= 3:
             piece, done = _shorten_piece(piece, check, deadline)
@@ -110,11 +118,18 @@ class _Checker:
     docstring)."""
 
     def __init__(self, model: ClearanceModel, lattices: tuple[Lattice, ...],
-                 stats: dict[str, int]) -> None:
+                 stats: dict[str, int],
+                 columns: tuple[OccupancyGrid, tuple[np.ndarray, ...]] | None = None) -> None:
         self.model = model
         self.lattices = lattices
         self.stats = stats
         self.levels: dict[float, tuple[Any, ...] | None] = {}
+        self.columns: dict[float, tuple[Any, ...]] = {}
+        if columns is not None:
+            g, masks = columns
+            ox, oy = float(g.origin[0]), float(g.origin[1])
+            self.columns = {float(h): (m, ox, oy, float(g.resolution))
+                            for h, m in zip(g.levels, masks, strict=True)}
         self.accepted: set[tuple[float, ...]] = set()
         # groups whose margin a point's distance can prove broken (see _sure_blocked): a
         # margin above the tolerance, or obstacles whose segment clearance is signed like
@@ -138,6 +153,17 @@ class _Checker:
                     break
         return self.levels[z]
 
+    @staticmethod
+    def _at_levels(A: np.ndarray, B: np.ndarray, among: np.ndarray
+                   ) -> list[tuple[float, np.ndarray]]:
+        """The rows of ``among`` (a bool mask) whose segment is horizontal, by altitude."""
+        z0 = A[0, 2] if len(A) else 0.0
+        if (A[:, 2] == z0).all() and (B[:, 2] == z0).all():  # a batch at one level
+            return [(float(z0), np.flatnonzero(among))]
+        flat = among & (np.abs(A[:, 2] - B[:, 2]) <= 1e-9)
+        return [(z, np.flatnonzero(flat & (A[:, 2] == z)))
+                for z in np.unique(A[flat, 2]).tolist()]
+
     def free(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Which segments the lattice accepts (at one of its levels, free there): they keep
         the margin by its guarantee. All False without a lattice."""
@@ -146,15 +172,18 @@ class _Checker:
             return out
         from ..geometry.freespace.traverse import pairs_free
 
-        flat = np.abs(A[:, 2] - B[:, 2]) <= 1e-9
-        for z in np.unique(A[flat, 2]).tolist():
+        for z, idx in self._at_levels(A, B, ~out):
             lv = self._level(z)
-            if lv is None:
+            if lv is None or not len(idx):
                 continue
-            idx = np.flatnonzero(flat & (A[:, 2] == z))
             blocked, ox, oy, res = lv
             a, b = np.ascontiguousarray(A[idx]), np.ascontiguousarray(B[idx])
             free = pairs_free(blocked, ox, oy, res, a, b)
+            col = self.columns.get(z)
+            if col is not None and not free.all():
+                rest = np.flatnonzero(~free)
+                mask, cx, cy, cres = col
+                free[rest] = pairs_free(mask, cx, cy, cres, a[rest], b[rest])
             out[idx[free]] = True
             for p, q in zip(a[free].tolist(), b[free].tolist(), strict=True):
                 self.accepted.add((*p, *q))
@@ -166,12 +195,13 @@ class _Checker:
         lattice and by probe points where they can."""
         out = self.free(A, B)
         open_ = ~out
+        if self.columns and open_.any():
+            self._inside_columns(A, B, open_)
         if self.lattices and self.probe_groups and open_.any():
-            flat = open_ & (np.abs(A[:, 2] - B[:, 2]) <= 1e-9)
-            for z in np.unique(A[flat, 2]).tolist():
+            for z, idx in self._at_levels(A, B, open_):
                 lv = self._level(z)
-                if lv is not None:
-                    self._probe(np.flatnonzero(flat & (A[:, 2] == z)), A, B, open_, *lv)
+                if lv is not None and len(idx):
+                    self._probe(idx, A, B, open_, *lv)
         todo = np.flatnonzero(open_)
         if len(todo):
             self.stats["segments"] += len(todo)
@@ -195,6 +225,28 @@ class _Checker:
         sure = s[self._sure_blocked(P)]
         open_[ref[sure]] = False
         self.stats["probed"] += len(sure)
+
+    def _inside_columns(self, A: np.ndarray, B: np.ndarray, open_: np.ndarray) -> None:
+        """Close the open candidates at a level of :attr:`columns` that a point of theirs
+        inside a column's cell, off its border, proves to enter an obstacle (its clearance
+        is then below 0 by that point's depth)."""
+        from ..geometry.freespace.traverse import probe_points
+
+        for z, ref in self._at_levels(A, B, open_):
+            col = self.columns.get(z)
+            if col is None or not len(ref):
+                continue
+            mask, ox, oy, res = col
+            a, b = np.ascontiguousarray(A[ref]), np.ascontiguousarray(B[ref])
+            t = probe_points(mask, ox, oy, res, a, b, 0)
+            (s,) = np.nonzero(t >= 0)
+            P = a[s, :2] + t[s, None] * (b[s, :2] - a[s, :2])
+            u = (P - (ox, oy)) / res
+            frac = u - np.floor(u)
+            depth = np.minimum(frac, 1.0 - frac).min(axis=1) * res
+            sure = s[depth > TOL_M + 1e-6]
+            open_[ref[sure]] = False
+            self.stats["probed"] += len(sure)
 
     def _sure_blocked(self, P: np.ndarray) -> np.ndarray:
         """Points whose exact distance to a group is below its margin (less the tolerance,
@@ -323,11 +375,15 @@ def _collinear(P: np.ndarray) -> np.ndarray:
     if len(P) < 3:
         return P
     keep = [0]
+    Q = P.tolist()
     for i in range(1, len(P) - 1):
-        u, v = P[i] - P[keep[-1]], P[i + 1] - P[i]
-        cr = np.linalg.norm(np.cross(u, v))
-        if cr <= 1e-9 * max(1.0, float(np.linalg.norm(u) * np.linalg.norm(v))) and \
-                float(np.dot(u, v)) > 0:
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Q[keep[-1]], Q[i], Q[i + 1]
+        u0, u1, u2 = b0 - a0, b1 - a1, b2 - a2
+        v0, v1, v2 = c0 - b0, c1 - b1, c2 - b2
+        cr = math.sqrt((u1 * v2 - u2 * v1) ** 2 + (u2 * v0 - u0 * v2) ** 2
+                       + (u0 * v1 - u1 * v0) ** 2)
+        scale = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2) * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        if cr <= 1e-9 * max(1.0, scale) and u0 * v0 + u1 * v1 + u2 * v2 > 0:
             continue
         keep.append(i)
     keep.append(len(P) - 1)

@@ -444,6 +444,30 @@ def known_lattices(world: World | None, grid: OccupancyGrid | None,
     return tuple(sorted(out, key=lambda lat: lat.resolution))
 
 
+def grid_obstacles(world: World | None, grid: OccupancyGrid | None
+                   ) -> tuple[np.ndarray, ...] | None:
+    """For a World made of a grid's columns (:func:`~..world.world_from_grid` of ``grid``),
+    each level's cells whose column reaches the level's altitude (``[iy, ix]``, read-only):
+    at that altitude the World's obstacles are exactly their closed squares, so a segment
+    there crossing none of them keeps a margin of 0. None for any other World."""
+    if world is None or grid is None or world.meta.get("from_grid") is not True:
+        return None
+    xmin, ymin, xmax, ymax = grid.extent
+    if tuple(world.levels) != tuple(grid.levels) or \
+            tuple(world.bounds[:2]) + tuple(world.bounds[3:5]) != (xmin, ymin, xmax, ymax):
+        return None
+    from ..derived import derived
+
+    def build() -> tuple[np.ndarray, ...]:
+        # a column rises from the ground to its highest occupied level
+        reach = np.flip(np.logical_or.accumulate(np.flip(np.asarray(grid.data), 0), 0), 0)
+        reach = np.ascontiguousarray(reach.astype(np.uint8))
+        reach.flags.writeable = False
+        return tuple(reach)
+
+    return derived(grid, "column-obstacles", None, build)  # type: ignore[no-any-return]
+
+
 def _fields(model: ClearanceModel, spec: LatticeSpec, levels: tuple[float, ...]
             ) -> dict[str, Any]:
     """The settings a World's lattice depends on (the World aside)."""

@@ -17,6 +17,13 @@ export --sdf``) restore names, regulation kinds, zones, bounds and levels.
 
 The ``gazebo_occupancy_map`` plugin block (the paper's 2D-map plugin), if present, sets the
 world's ground bounds (``map_size_x/y`` centred on the origin) and is kept in ``meta``.
+
+Two readers, one result: the streaming reader (:class:`_StreamReader`) reads each model as
+its element ends (ElementTree's incremental parse, the element then cleared) and converts,
+checks and poses the boxes of the whole world at once; anything it does not read the same
+way (nested models, a saved state it meets after the models it names, includes, values out
+of bounds, errors) goes to the element-tree reader (:class:`_SdfReader`), which reads the
+file again and gives the World or the error it always gave.
 """
 
 from __future__ import annotations
@@ -810,8 +817,8 @@ def _pose_text(el: ET.Element) -> str | None:
 
 
 def _numbers(texts: list[str | None], n: int, default: tuple[float, ...]) -> np.ndarray:
-    """(len(texts), n) floats of texts of ``n`` numbers each (None: ``default``), converted
-    by ``float`` as the tree reader converts them."""
+    """(len(texts), n) floats of texts of ``n`` numbers each (None: ``default``), the numbers
+    ``float`` gives, as the tree reader converts them."""
     out = np.empty((len(texts), n))
     out[:] = default
     given = [i for i, t in enumerate(texts) if t is not None]
@@ -819,5 +826,6 @@ def _numbers(texts: list[str | None], n: int, default: tuple[float, ...]) -> np.
         toks = [texts[i].split() for i in given]  # type: ignore[union-attr]
         if set(map(len, toks)) != {n}:
             raise _RefusedError
-        out[given] = np.array(list(map(float, chain.from_iterable(toks)))).reshape(-1, n)
+        # numpy converts text as float() does (the same numbers, the same refusals)
+        out[given] = np.array(list(chain.from_iterable(toks)), dtype=np.float64).reshape(-1, n)
     return out
