@@ -69,10 +69,12 @@ def test_world_info_reports_sources_kinds_and_frame(capsys: pytest.CaptureFixtur
     assert j["height_sources"] == {"tag": 42, "levels": 255, "default": 335}
     assert j["regulation_kinds"]["populated_area"] == 25 and j["georef"]["proj"]
     assert j["repairs"]["invalid_geometry"] > 0 and j["defaults"]["height"] == 335
+    assert j["load_s"] > 0
     assert main(["world", "info", "helsinki"]) == 0
     text = capsys.readouterr().out
     for word in ("height by  tag 42, levels 255, default 335", "origin     lat 60.17",
-                 "frame      +proj=tmerc", "zones", "repairs", "populated_area 25"):
+                 "frame      +proj=tmerc", "zones", "repairs", "populated_area 25",
+                 "loaded in  "):
         assert word in text, word
 
 
