@@ -376,12 +376,16 @@ class GridPlanner(BasePlanner):
         return out
 
     def _route(self, q: GridQuery, out: SearchOutcome) -> list[Point3]:
+        from ..geometry.freespace.traverse import simplified
+
         s = q.starts[out.start]
         g = q.goals[out.goal]
-        pts: list[Point3] = list(s.leg)
-        pts += [(float(a), float(b), float(c)) for a, b, c in np.asarray(out.points)]
-        pts += list(reversed(g.leg))
-        return simplify_route(pts)
+        P = np.vstack([np.asarray(s.leg, float).reshape(-1, 3),
+                       np.asarray(out.points, float).reshape(-1, 3),
+                       np.asarray(g.leg[::-1], float).reshape(-1, 3)])
+        if len(P) < 2:
+            return [tuple(p) for p in P.tolist()]  # type: ignore[misc]
+        return [tuple(p) for p in P[simplified(P)].tolist()]  # type: ignore[misc]
 
     # ------------------------------------------------------------------ helpers for kernels
     @staticmethod
