@@ -250,6 +250,32 @@ def test_levels_solved_in_parallel_give_the_same_route() -> None:
             [(e["altitude_m"], e["status"], e["length_m"]) for e in serial.info["levels"]]
 
 
+@pytest.mark.parametrize("after_s", [0.0, 1e9])
+def test_levels_solved_in_parallel_when_the_first_is_slow(monkeypatch, after_s: float  # type: ignore[no-untyped-def]
+                                                          ) -> None:
+    """Auto level_workers solves the first level here and forks for the others only when it
+    took long enough (here: always, or never): the route is the serial run's either way."""
+    from utm_toolkit.planners.ompl import fork
+    from utm_toolkit.planners.ompl import planner as op
+
+    monkeypatch.setattr(op, "PARALLEL_AFTER_S", after_s)
+    monkeypatch.setattr(op.OMPLPlanner, "_level_workers",  # two cores, whatever this has
+                        lambda self, v, layers: 1 if self.config["level_workers"] else 2)
+    forked = []
+    real = fork.map_forked
+    monkeypatch.setattr(fork, "map_forked",
+                        lambda *a, **k: forked.append(a[1]) or real(*a, **k))
+    p = _problems(1)[0]
+    serial = plan(p, make_planner("rrtconnect", validity="lattice", cache_dir="off",
+                                  level_workers=1))
+    auto = plan(p, make_planner("rrtconnect", validity="lattice", cache_dir="off"))
+    assert auto.waypoints == serial.waypoints
+    assert [(e["altitude_m"], e["status"]) for e in auto.info["levels"]] == \
+        [(e["altitude_m"], e["status"]) for e in serial.info["levels"]]
+    levels = len(p.world.levels)  # type: ignore[union-attr]
+    assert forked == ([levels - 1] if after_s == 0.0 else [])
+
+
 def test_a_level_whose_process_dies_is_a_failed_level(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """A crash inside OMPL kills only the process solving that level: the level is failed
     with a message, the other levels still give the route."""

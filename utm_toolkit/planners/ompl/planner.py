@@ -127,13 +127,19 @@ _COMMON_OPTIONS: tuple[Option, ...] = (
            min=0.0, max=1000.0),
     Option("level_workers", int, 0,
            "processes solving the flight levels at once (levels airspace): 0 = auto (one "
-           "per core under lattice validity, in a single-threaded process; else 1); the "
-           "route is the same whatever the number", min=0, max=64),
+           "per core under lattice validity, in a single-threaded process, when the first "
+           "level takes longer than a process's start; else 1); the route is the same "
+           "whatever the number", min=0, max=64),
     Option("cache_dir", str, "",
            "lattice validity: directory of the disk cache of large lattices, shared with the "
            "grid planners and traffic ('' = $UTM_CACHE_DIR or ~/.cache/utm-toolkit; 'off' = "
            "no cache)"),
 )
+#: Levels are solved in parallel processes (``level_workers`` auto) when the first level,
+#: solved in this process, took at least this long (s): below it a forked process's start
+#: (copying the pages of this one it touches) costs more than the levels it would solve.
+PARALLEL_AFTER_S = 0.2
+
 _OPT_OPTIONS: tuple[Option, ...] = (
     Option("objective", str, "length", "optimisation objective", choices=("length",)),
     Option("cost_threshold_factor", float, 0.0,
@@ -251,8 +257,19 @@ class OMPLPlanner(BasePlanner):
                                isolated)
 
         workers = self._level_workers(validity, layers)
-        done = self._layers_parallel(problem, layer, layers, deadline, workers) \
-            if workers > 1 else None
+        done: dict[int, Any] | None = None
+        first: tuple[PlanResult | None, str] | None = None
+        if workers > 1 and int(self.config["level_workers"]) == 0:
+            # a forked process starts by copying what it touches of this one (a city's
+            # heap): the first level, solved here, says whether the others are worth it
+            t = time.perf_counter()
+            first = layer(0)
+            if time.perf_counter() - t >= PARALLEL_AFTER_S:
+                rest = self._layers_parallel(problem, lambda i, iso=True: layer(i + 1, iso),
+                                             layers[1:], deadline, workers)
+                done = {0: first, **{i + 1: v for i, v in rest.items()}}
+        elif workers > 1:
+            done = self._layers_parallel(problem, layer, layers, deadline, workers)
         best: PlanResult | None = None
         tried: list[dict[str, Any]] = []
         column_errors: list[str] = []  # "start: ..." or "goal: ..."
@@ -264,9 +281,12 @@ class OMPLPlanner(BasePlanner):
                 if bound >= best.length_m - 1e-9:
                     continue  # no route at this level can be shorter than the one found
             if done is None:
-                if term():
-                    break
-                res, why = layer(i)
+                if i == 0 and first is not None:
+                    res, why = first
+                else:
+                    if term():
+                        break
+                    res, why = layer(i)
             else:  # solved in parallel: taken in the same order, with the same rule
                 item = done[i]
                 if isinstance(item, BaseException):
