@@ -116,7 +116,9 @@ def test_a_stale_file_is_rebuilt(tmp_path: Path) -> None:
     """Another format version, or the key of another world under this name."""
     def old_version(f: Path) -> None:
         data = f.read_bytes()
-        f.write_bytes(data.replace(b'"version": 1', b'"version": 0', 1))
+        v = f'"version": {lc.FORMAT_VERSION}'.encode()
+        assert v in data
+        f.write_bytes(data.replace(v, b'"version": 0', 1))
 
     _damage_and_replan(tmp_path, old_version, "stale")
 
@@ -272,3 +274,53 @@ def test_a_header_length_out_of_range_is_not_read(tmp_path: Path, length: int,
 def test_a_header_of_the_wrong_shape_is_rebuilt(tmp_path: Path, change, match: str
                                                 ) -> None:  # type: ignore[no-untyped-def]
     _damage_and_replan(tmp_path, lambda f: _rewrite_header(f, change), match)
+
+
+def test_a_reload_maps_the_file_and_checks_its_checksums_once(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch
+                                                               ) -> None:
+    """A reloaded lattice's arrays are read-only views of the file (nothing copied); its
+    CRCs are verified by the first reload of a file version, then trusted by its stamp."""
+    import mmap
+    import zlib
+
+    _plan(tmp_path)
+    crcs = []
+    real = zlib.crc32
+    monkeypatch.setattr(lc.zlib, "crc32", lambda b, *a: crcs.append(1) or real(b, *a))
+    (f,) = _files(tmp_path)
+    lc._stamp_path(f).unlink()  # as if written elsewhere: verified at the next reload
+    _, lat = _plan(tmp_path)
+    verified = len(crcs)
+    assert verified >= 3  # blocked, between, occupancy (and the bit planes)
+    base = lat.blocked.base
+    while base is not None and not isinstance(base, mmap.mmap):
+        base = getattr(base, "base", None) or getattr(base, "obj", None)
+    assert isinstance(base, mmap.mmap) and not lat.blocked.flags.writeable
+    _plan(tmp_path)
+    assert len(crcs) == verified + 1  # only the stamp's header CRC
+
+
+def test_components_are_kept_beside_other_consumers_arrays(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch
+                                                          ) -> None:
+    """OMPL's lattice validity adds each level's components to the file astar2d wrote (its
+    bit planes kept), and a new process reloads both without labelling again."""
+    world = generate_city(3, CityParams(size_m=300))
+    p = Problem(START, GOAL, world=world, margin_m=3.0)
+    make_planner("astar2d", cache_dir=str(tmp_path), heuristic="octile").prepare(p)
+    make_planner("rrtconnect", cache_dir=str(tmp_path), validity="lattice").prepare(p)
+    (f,) = _files(tmp_path)
+    n = int.from_bytes(f.read_bytes()[8:16], "little")
+    names = {e["name"] for e in json.loads(f.read_bytes()[16:16 + n])["arrays"]}
+    assert any(k.startswith("jps_") for k in names) and "labels_0_count" in names
+    from scipy import ndimage
+
+    with monkeypatch.context() as m:
+        _no_rebuild(m)
+        m.setattr(ndimage, "label", lambda *a, **k: pytest.fail("labelled again"))
+        fresh = generate_city(3, CityParams(size_m=300))
+        q = Problem(START, GOAL, world=fresh, margin_m=3.0)
+        r = plan(q, make_planner("rrtconnect", cache_dir=str(tmp_path), validity="lattice"))
+    assert r.solved
+    assert _files(tmp_path) == [f]

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .base import NO_PATH, SOLVED, TIMEOUT, Option, PlannerSpecs, Status
+from .base import NO_PATH, SOLVED, TIMEOUT, Option, PlannerSpecs, Problem, Status
 from .grid import GRID_OPTIONS, GridPlanner, GridQuery, Lattice, SearchOutcome
 
 #: The arrays of a JumpBits, in its constructor's order (after the shape).
@@ -78,13 +78,16 @@ class _GridAStar(GridPlanner):
         self._ws = None
 
     def warm_up(self) -> None:
-        from ._astar_core import warm_up
-
-        warm_up()
+        # only the kernel this configuration runs: loading a compiled kernel from numba's
+        # cache costs a fresh process tens of milliseconds each
         if self._jps:
             from ._jps_core import warm_up as warm_jps
 
             warm_jps()
+        else:
+            from ._astar_core import warm_up
+
+            warm_up()
 
     @property
     def _jps(self) -> bool:
@@ -136,6 +139,13 @@ class _GridAStar(GridPlanner):
         status, info = _outcome(query, cost, timed_out, si, gi)
         info.update(search="jps", jps_records=records)
         return SearchOutcome(status, self.cell_centres(lat, path), si, gi, exp, ms, info)
+
+    def ready(self, lat: Lattice, problem: Problem) -> None:
+        super().ready(lat, problem)
+        if not self._jps:
+            # the workspace allocated, its pages touched and the lattice's restrictions
+            # marked in it: the first query then pays for its search alone
+            self._workspace(lat.shape).ready(lat.padded_blocked)
 
     def _workspace(self, shape: tuple[int, int, int]) -> Any:
         from ._astar_core import Workspace

@@ -115,20 +115,12 @@ class SearchOutcome:
 
 def simplify_route(points: list[Point3]) -> list[Point3]:
     """Drop repeated points and interior points of straight runs (length unchanged)."""
-    out: list[Point3] = []
-    for p in points:
-        if out and np.allclose(out[-1], p, atol=1e-9):
-            continue
-        if len(out) >= 2:
-            a = np.subtract(out[-1], out[-2])
-            b = np.subtract(p, out[-1])
-            cr = np.cross(a, b)
-            scale = max(1.0, float(np.linalg.norm(a) * np.linalg.norm(b)))
-            if np.linalg.norm(cr) <= 1e-9 * scale and float(np.dot(a, b)) > 0:
-                out[-1] = p
-                continue
-        out.append(p)
-    return out
+    from ..geometry.freespace.traverse import simplified
+
+    if len(points) < 2:
+        return list(points)
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    return [points[int(i)] for i in simplified(P)]
 
 
 # ============================================================================ the base
@@ -150,6 +142,19 @@ class GridPlanner(BasePlanner):
 
     def warm_up(self) -> None:
         """Compile or load the kernel before any clock starts (default: nothing to do)."""
+
+    def ready(self, lat: Lattice, problem: Problem) -> None:
+        """What a query on ``lat`` needs that is preparation, not query, done before the
+        clock starts: the spatial index of the problem's obstacles (the terminals' exact
+        checks), built once per World, and the compiled route simplification loaded;
+        subclasses add their workspaces."""
+        from ..geometry.freespace.traverse import simplified
+
+        simplified(np.zeros((1, 3)))
+        model = problem.clearance
+        if model is not None:
+            for w, _, _ in model.groups:
+                w._index()
 
     # ------------------------------------------------------------------ preparation
     @property
@@ -264,6 +269,7 @@ class GridPlanner(BasePlanner):
         self.check_airspace(problem)
         lat = self.prepare(problem)
         self.warm_up()
+        self.ready(lat, problem)
         t0 = time.perf_counter()
         term = self.termination(problem, termination)
         try:
@@ -370,12 +376,16 @@ class GridPlanner(BasePlanner):
         return out
 
     def _route(self, q: GridQuery, out: SearchOutcome) -> list[Point3]:
+        from ..geometry.freespace.traverse import simplified
+
         s = q.starts[out.start]
         g = q.goals[out.goal]
-        pts: list[Point3] = list(s.leg)
-        pts += [(float(a), float(b), float(c)) for a, b, c in np.asarray(out.points)]
-        pts += list(reversed(g.leg))
-        return simplify_route(pts)
+        P = np.vstack([np.asarray(s.leg, float).reshape(-1, 3),
+                       np.asarray(out.points, float).reshape(-1, 3),
+                       np.asarray(g.leg[::-1], float).reshape(-1, 3)])
+        if len(P) < 2:
+            return [tuple(p) for p in P.tolist()]  # type: ignore[misc]
+        return [tuple(p) for p in P[simplified(P)].tolist()]  # type: ignore[misc]
 
     # ------------------------------------------------------------------ helpers for kernels
     @staticmethod

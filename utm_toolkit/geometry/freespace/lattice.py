@@ -217,6 +217,32 @@ class Lattice:
         _, labels = self.labels(L)
         return 1 if labels is None else int(labels[iy, ix])
 
+    def label_arrays(self) -> dict[str, np.ndarray]:
+        """Every level's components as arrays for the disk cache (:data:`LABELS`)."""
+        out: dict[str, np.ndarray] = {}
+        for L in range(self.n_levels):
+            n, labels = self.labels(L)
+            out[f"labels_{L}_count"] = np.array([n], np.int64)
+            out[f"labels_{L}"] = np.zeros(0, np.uint8) if labels is None else labels
+        return out
+
+    def restore_labels(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Put back the components :meth:`label_arrays` stored (what is there of them)."""
+        from ..derived import derived
+
+        for L in range(self.n_levels):
+            count, labels = arrays.get(f"labels_{L}_count"), arrays.get(f"labels_{L}")
+            if count is None or labels is None or count.shape != (1,):
+                continue
+            n = int(count[0])
+            if labels.size == 0 and n <= 1:
+                value: tuple[int, np.ndarray | None] = (n, None)
+            elif labels.shape == self.shape[1:] and labels.dtype.kind in "ui":
+                value = (n, labels)
+            else:
+                continue
+            derived(self, "lattice:labels", int(L), lambda v=value: v)  # type: ignore[misc]
+
     def has_labels(self, L: int) -> bool:
         """Whether level ``L``'s components are computed already."""
         from ..derived import peek
@@ -231,6 +257,12 @@ class Lattice:
         k = self.grid.reduce_factor
         return (f"the grid is not a multiple of --reduce {k}: {pad[1]} column(s) on the east "
                 f"and {pad[0]} row(s) on the north edge were padded as occupied")
+
+
+#: The connected components of every level kept in the disk cache beside the lattice
+#: (:data:`Extras`): what OMPL's lattice validity needs, a fraction of a second per level
+#: to label again.
+LABELS: Extras = (Lattice.label_arrays, Lattice.restore_labels)
 
 
 def pad_flat(a: np.ndarray, value: int = 1) -> np.ndarray:
@@ -384,6 +416,58 @@ def lattice_for(world: World, model: ClearanceModel, spec: LatticeSpec,
     return lat
 
 
+def known_lattices(world: World | None, grid: OccupancyGrid | None,
+                   model: ClearanceModel) -> tuple[Lattice, ...]:
+    """The certified lattices already built for this free space (none is built here): the
+    World's under ``model`` (:func:`lattice_for`, any settings) and a given grid's at a
+    margin of at least the model's largest (:func:`grid_lattice`); unreduced ones first."""
+    import json
+
+    from ..derived import entries
+
+    out: list[Lattice] = []
+    if world is not None:
+        want = {"margin_m": model.margin_m,
+                "regulation": None if model.profile is None else repr(model.profile)}
+        for key, lat in entries(world, "freespace-lattice"):
+            try:
+                fields = json.loads(str(key))
+            except (TypeError, ValueError):
+                continue
+            if lat.certified and all(fields.get(k) == v for k, v in want.items()):
+                out.append(lat)
+    if grid is not None:
+        for key, lat in entries(grid, "freespace-lattice"):
+            if lat.certified and isinstance(key, tuple) and \
+                    float(key[0]) >= model.max_margin_m - 1e-9:
+                out.append(lat)
+    return tuple(sorted(out, key=lambda lat: lat.resolution))
+
+
+def grid_obstacles(world: World | None, grid: OccupancyGrid | None
+                   ) -> tuple[np.ndarray, ...] | None:
+    """For a World made of a grid's columns (:func:`~..world.world_from_grid` of ``grid``),
+    each level's cells whose column reaches the level's altitude (``[iy, ix]``, read-only):
+    at that altitude the World's obstacles are exactly their closed squares, so a segment
+    there crossing none of them keeps a margin of 0. None for any other World."""
+    if world is None or grid is None or world.meta.get("from_grid") is not True:
+        return None
+    xmin, ymin, xmax, ymax = grid.extent
+    if tuple(world.levels) != tuple(grid.levels) or \
+            tuple(world.bounds[:2]) + tuple(world.bounds[3:5]) != (xmin, ymin, xmax, ymax):
+        return None
+    from ..derived import derived
+
+    def build() -> tuple[np.ndarray, ...]:
+        # a column rises from the ground to its highest occupied level
+        reach = np.flip(np.logical_or.accumulate(np.flip(np.asarray(grid.data), 0), 0), 0)
+        reach = np.ascontiguousarray(reach.astype(np.uint8))
+        reach.flags.writeable = False
+        return tuple(reach)
+
+    return derived(grid, "column-obstacles", None, build)  # type: ignore[no-any-return]
+
+
 def _fields(model: ClearanceModel, spec: LatticeSpec, levels: tuple[float, ...]
             ) -> dict[str, Any]:
     """The settings a World's lattice depends on (the World aside)."""
@@ -440,7 +524,7 @@ def _load_or_build(world: World, model: ClearanceModel, spec: LatticeSpec,
         arrays, meta = got
         try:
             lat = _from_arrays(arrays, meta, (time.perf_counter() - t0) * 1e3)
-            lat.__dict__["_disk_arrays"] = set(arrays)
+            lat.__dict__["_disk_arrays"] = arrays
             if extras is not None:
                 extras[1](lat, arrays)
             return lat
@@ -452,7 +536,7 @@ def _load_or_build(world: World, model: ClearanceModel, spec: LatticeSpec,
     if extras is not None:
         arrays.update(extras[0](lat))
     lc.save(path, fields, arrays, _meta(lat))
-    lat.__dict__["_disk_arrays"] = set(arrays)
+    lat.__dict__["_disk_arrays"] = arrays
     return lat
 
 
@@ -466,21 +550,22 @@ def _ensure_extras(lat: Lattice, spec: LatticeSpec, fields: dict[str, Any],
     if have is None:
         return
     more = extras[0](lat)
-    if set(more) <= have:
+    if set(more) <= set(have):
         return
     directory = lc.cache_dir(spec.cache)
     if directory is None:
         return
-    arrays = _to_arrays(lat)
-    arrays.update(more)
+    # every consumer's arrays kept (the file's mapped ones are read from the old file,
+    # which the rename below leaves intact for its maps)
+    arrays = {**have, **_to_arrays(lat), **more}
     lc.save(lc.path_for(directory, fields), fields, arrays, _meta(lat))
-    lat.__dict__["_disk_arrays"] = set(arrays)
+    lat.__dict__["_disk_arrays"] = arrays
 
 
 def _to_arrays(lat: Lattice) -> dict[str, np.ndarray]:
-    """What the disk cache keeps of a lattice: restrictions and the occupancy (bit-packed)."""
-    return {"blocked": lat.blocked, "between": lat.between,
-            "occupancy": np.packbits(lat.grid.data.reshape(-1))}
+    """What the disk cache keeps of a lattice: restrictions and the occupancy, as they are in
+    memory (a reload maps them, unpacking nothing)."""
+    return {"blocked": lat.blocked, "between": lat.between, "occupancy": lat.grid.data}
 
 
 def _meta(lat: Lattice) -> dict[str, Any]:
@@ -499,8 +584,9 @@ def _from_arrays(arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any],
     altitudes (so its column masks are the conservative band ones; terminals then rely on
     the exact checks against the World, as they do wherever the grid refuses)."""
     shape = tuple(int(v) for v in meta["shape"])
-    n = shape[0] * shape[1] * shape[2]
-    occ = np.unpackbits(arrays["occupancy"], count=n).reshape(shape).astype(bool)
+    occ = arrays["occupancy"]
+    if occ.shape != shape or occ.dtype != np.bool_:
+        raise ValueError("the occupancy does not match the grid")
     grid = OccupancyGrid(occ, float(meta["resolution"]), tuple(meta["origin"]),
                          tuple(float(v) for v in meta["levels"]), source=str(meta["source"]),
                          vertical=str(meta["vertical"]), reduce_factor=int(meta["reduce_factor"]),
