@@ -95,11 +95,13 @@ def test_astar_honours_the_time_budget(name: str) -> None:
     occ = np.zeros((3, 800, 800), bool)
     occ[:, 400, 5:] = True  # a wall: the search has to go round it
     grid = OccupancyGrid(occ, 1.0, (0.0, 0.0), (30.0, 40.0, 50.0))
-    tiny = Problem((795.5, 790.5, 0.0), (795.5, 5.5, 0.0), grid=grid, time_budget_s=1e-4,
+    # the plain A* needs far longer than this budget round the wall, and the budget is long
+    # enough for the search to start on a busy machine (what runs before it is not searched)
+    tiny = Problem((795.5, 790.5, 0.0), (795.5, 5.5, 0.0), grid=grid, time_budget_s=0.01,
                    margin_m=0.0)
     from utm_toolkit.planners.registry import make_planner
 
-    planner = make_planner(name, paper_inflation=0)
+    planner = make_planner(name, paper_inflation=0, search="plain")
     r = planner.plan(tiny)
     assert r.status == TIMEOUT and not r.waypoints
     assert r.expansions is not None and 0 < r.expansions < 3 * 800 * 800

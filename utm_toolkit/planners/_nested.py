@@ -189,3 +189,17 @@ def refine(cells: np.ndarray, blocked: np.ndarray, levels: np.ndarray, res: floa
         t -= _BACK_T[b]
         L += _BACK_L[b]
     return best + goal_cost, buf[:count][::-1].copy()
+
+
+_WARM = False
+
+
+def warm_up() -> None:
+    """Compile (or load from the numba cache) the kernels on a tiny lattice, once per
+    process."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    run = expand_run(np.array([[0, 0, 0], [0, 2, 2]], np.int64))
+    refine(run, np.zeros((2, 3, 3), np.uint8), np.array([0.0, 1.0]), 1.0, 0, 0.0, 1, 0.0)

@@ -84,6 +84,10 @@ class _GridAStar(GridPlanner):
             from ._jps_core import warm_up as warm_jps
 
             warm_jps()
+            if self.three_d:  # the nested levels' refinement (astar3d on stacked levels)
+                from ._nested import warm_up as warm_nested
+
+                warm_nested()
         else:
             from ._astar_core import warm_up
 

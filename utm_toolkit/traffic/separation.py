@@ -246,6 +246,27 @@ def merge_events(intervals: Sequence[tuple[float, float]], gap_s: float = 1e-9
     return tuple((a, b) for a, b in out)
 
 
+def _split(P0: np.ndarray, P1: np.ndarray, T0: np.ndarray, T1: np.ndarray, fl: np.ndarray,
+           max_m: float, max_s: float) -> tuple[np.ndarray, ...]:
+    """The pieces cut into equal parts of at most ``max_m`` of travel and ``max_s``."""
+    d = np.linalg.norm(P1 - P0, axis=1)
+    k = np.maximum(1, np.ceil(np.maximum(d / max_m, (T1 - T0) / max_s))).astype(np.int64)
+    if np.all(k == 1):
+        return P0, P1, T0, T1, fl
+    i = np.repeat(np.arange(len(k)), k)
+    start = np.concatenate([[0], np.cumsum(k)[:-1]])
+    j = np.arange(len(i)) - start[i]
+    f0 = (j / k[i])[:, None]
+    f1 = ((j + 1) / k[i])[:, None]
+    dP = P1[i] - P0[i]
+    dT = (T1 - T0)[i]
+    q0 = P0[i] + f0 * dP
+    q1 = np.where(j[:, None] == k[i, None] - 1, P1[i], P0[i] + f1 * dP)
+    s0 = T0[i] + f0[:, 0] * dT
+    s1 = np.where(j == k[i] - 1, T1[i], T0[i] + f1[:, 0] * dT)
+    return q0, q1, s0, s1, fl[i]
+
+
 def detect_conflicts(traj: Trajectories, h_m: float, v_m: float) -> ConflictReport:
     """Every loss of separation between flights of ``traj``, exact (see the module doc).
 
@@ -261,6 +282,9 @@ def detect_conflicts(traj: Trajectories, h_m: float, v_m: float) -> ConflictRepo
     if len(P0) == 0:
         return ConflictReport(H, V)
     cell, zcell, tcell = index_params(H, V)
+    # long pieces (a cruise row spans hundreds of metres) split into parts of at most one
+    # bucket in time and space: the same trajectory, far fewer candidates per query
+    P0, P1, T0, T1, fl = _split(P0, P1, T0, T1, fl, cell / 2.0, tcell / 2.0)
     n_buckets_bits = int(min(24, max(16, math.ceil(math.log2(max(len(P0), 1) * 4)))))
     idx = SpaceTimeIndex(cell, zcell, tcell, n_buckets_bits)
     lo, hi = piece_boxes(P0, P1, T0, T1)
