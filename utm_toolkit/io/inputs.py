@@ -40,6 +40,7 @@ MAX_BYTES: dict[str, int] = {
     "goals file": 1 * MB,
     "demand file": 256 * MB,      # utm traffic --demand CSV
     "study file": 1 * MB,         # utm sweep STUDY.yaml
+    "constraints file": 64 * MB,  # ED-269, F3548, GeoJSON or utm-constraints/1 (JSON)
     # read back from our own folders (io/journal.py): a comparison of MAX_RUNS runs, a task
     "run log": 2 * GB,            # utm compare --out DIR/routes.jsonl
     "study journal": 256 * MB,    # a task's runs/task=N/_journal.jsonl

@@ -60,6 +60,17 @@ MAX_PRIORITY = 1000
 #: Longest traffic duration (s): a demand window, a flight's largest delay.
 MAX_DURATION_S = 1e7
 
+# ---------------------------------------------------------------------------- constraints
+#: Most constraints (UAS zones, constraint references) one constraints file may hold.
+MAX_CONSTRAINTS = 10_000
+#: Most volumes of all the constraints of one file together.
+MAX_CONSTRAINT_VOLUMES = 100_000
+#: Most vertices of one constraint outline (its rings together, the closing repeat aside).
+MAX_OUTLINE_VERTICES = 1000
+#: Longest time-bounded activation (s): a start and an end without a weekly schedule cover
+#: at most one day; longer restrictions are permanent or scheduled.
+MAX_ACTIVATION_S = 86_400.0
+
 # ---------------------------------------------------------------------------- studies
 #: Most cells (combinations of worlds and grid values) one study may have; counted from the
 #: lengths of its axes before any value is checked or any cell is made.
