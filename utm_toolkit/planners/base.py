@@ -389,6 +389,9 @@ class PlanResult:
     #: Planner-specific extras (level chosen, states sampled, ...), JSON-serialisable.
     info: Mapping[str, Any] = field(default_factory=dict)
     certification: Certification | None = None
+    #: A timed route's time at each waypoint (s from the epoch, non-decreasing); a waypoint
+    #: given twice is a stop (a hover for the time between its two times). None: untimed.
+    times_s: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -398,6 +401,13 @@ class PlanResult:
                              f"{[s.value for s in Status]}") from None
         wps = tuple((float(p[0]), float(p[1]), float(p[2])) for p in self.waypoints)
         object.__setattr__(self, "waypoints", wps)
+        if self.times_s is not None:
+            ts = tuple(float(t) for t in self.times_s)
+            if len(ts) != len(wps) or not all(math.isfinite(t) for t in ts) or any(
+                    b < a for a, b in zip(ts, ts[1:], strict=False)):
+                raise InputError(f"times_s: expected {len(wps)} finite, non-decreasing times "
+                                 f"(one per waypoint), got {shown(self.times_s)}")
+            object.__setattr__(self, "times_s", ts)
 
     @property
     def solved(self) -> bool:
@@ -410,7 +420,7 @@ class PlanResult:
 
     def to_json(self) -> dict[str, Any]:
         """The ``utm plan --json`` object (its contract), plus ``options``, ``info``,
-        ``certification``."""
+        ``certification``, and ``times_s`` after ``waypoints`` for a timed route."""
 
         def num(v: float | None) -> float | None:
             return None if v is None or not math.isfinite(v) else float(v)
@@ -422,6 +432,7 @@ class PlanResult:
             "time_ms": float(self.time_ms),
             "expansions": self.expansions,
             "waypoints": [list(p) for p in self.waypoints],
+            **({} if self.times_s is None else {"times_s": list(self.times_s)}),
             "margin_m": float(self.margin_m),
             "min_clearance_m": num(self.min_clearance_m),
             "options": dict(self.options),
@@ -450,6 +461,7 @@ class PlanResult:
                 options=dict(obj.get("options", {})),
                 message=str(obj.get("message", "")),
                 info=dict(obj.get("info", {})),
+                times_s=None if obj.get("times_s") is None else tuple(obj["times_s"]),
             )
         except InputError as exc:
             raise InputError(f"route JSON is malformed: {exc}") from None

@@ -236,6 +236,9 @@ class FlightResult:
     ``margin_m`` to a building.
     Record: ``t`` (N,) s, ``states`` (N, 17) (see dynamics/quad.py), ``rotor_commands`` (N, 4)
     rotor speed commands in rad/s, ``route`` (M, 3) the planned waypoints flown.
+    ``start_s``: for a timed route, the time (s from its epoch) of the record's ``t = 0``
+    (the reference leaves the ground at ``start_s + 0.5``, the route's first time); None
+    otherwise.
     """
 
     status: str
@@ -261,6 +264,7 @@ class FlightResult:
     states: np.ndarray = field(default_factory=lambda: np.zeros((0, N_STATE)), repr=False)
     rotor_commands: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)), repr=False)
     route: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    start_s: float | None = None
 
     @property
     def landed(self) -> bool:
@@ -293,6 +297,7 @@ class FlightResult:
             "wall_time_s": float(self.wall_time_s),
             "samples": int(len(self.t)),
             "message": self.message,
+            **({} if self.start_s is None else {"start_s": float(self.start_s)}),
         }
 
 
@@ -509,12 +514,15 @@ def fly(
             raise InputError(f"margin {margin_m!r} must be a finite number of metres >= 0")
 
     flown = pts
+    holds = route_holds(route)
     if flown[0, 2] > 1e-6:
         flown = np.vstack([[flown[0, 0], flown[0, 1], 0.0], flown])
+        holds = {i + 1: h for i, h in holds.items()}
     if flown[-1, 2] > 1e-6:
         flown = np.vstack([flown, [flown[-1, 0], flown[-1, 1], 0.0]])
     ref = RouteReference(
-        flown, cruise, veh.max_climb_m_s, veh.max_descent_m_s, veh.max_accel_m_s2
+        flown, cruise, veh.max_climb_m_s, veh.max_descent_m_s, veh.max_accel_m_s2,
+        holds=holds,
     )
     steps = (ref.duration_s + SETTLE_TIMEOUT_S) / dt
     if not steps <= MAX_SIM_STEPS:
@@ -587,7 +595,21 @@ def fly(
         states=trace.states,
         rotor_commands=trace.rotor_commands,
         route=flown,
+        start_s=(None if not isinstance(route, PlanResult) or route.times_s is None
+                 else float(route.times_s[0]) - ref.t0),
     )
+
+
+def route_holds(route: Any) -> dict[int, float]:
+    """The stops of a timed route (a PlanResult with ``times_s``): the index of each
+    waypoint given twice in a row -> the seconds between its two times (a hover; 0 is a
+    stop without one). Empty for untimed routes."""
+    times = getattr(route, "times_s", None)
+    if not isinstance(route, PlanResult) or times is None:
+        return {}
+    p = route.path
+    return {i: float(times[i + 1] - times[i]) for i in range(len(p) - 1)
+            if float(np.linalg.norm(p[i + 1] - p[i])) <= 1e-9}
 
 
 # --------------------------------------------------------------------------- trajectory CSV

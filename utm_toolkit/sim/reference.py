@@ -14,6 +14,7 @@ vertical segments like any other leg, which is how the paper's modified controll
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,6 +55,10 @@ class RouteReference:
         Acceleration along the route (m/s^2), > 0.
     t0_s
         Hold at the first waypoint until this time (s): lets the rotors spin up.
+    holds
+        Stops of a timed route: waypoint index -> seconds (>= 0) to hold there at rest. A
+        stop always ends a leg (even on a straight run), so the reference stops there; a
+        waypoint given twice in a row is one point (its holds add up).
     """
 
     def __init__(
@@ -64,9 +69,16 @@ class RouteReference:
         descent_m_s: float,
         accel_m_s2: float,
         t0_s: float = 0.5,
+        holds: Mapping[int, float] | None = None,
     ) -> None:
         p = np.asarray(waypoints, dtype=float).reshape(-1, 3)
         keep = np.concatenate([[True], np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-9])
+        dwell: dict[int, float] = {}
+        if holds:
+            kept = np.cumsum(keep) - 1  # each given waypoint's index among the kept ones
+            for i, h in holds.items():
+                k = int(kept[int(i)])
+                dwell[k] = dwell.get(k, 0.0) + max(0.0, float(h))
         p = p[keep]
         self.points = p
         self.start = p[0].copy()
@@ -79,11 +91,12 @@ class RouteReference:
             cos_c = math.cos(math.radians(CORNER_DEG))
             breaks = [0]
             for i in range(1, len(u)):
-                if float(u[i - 1] @ u[i]) < cos_c:
+                if float(u[i - 1] @ u[i]) < cos_c or i in dwell:
                     breaks.append(i)
             breaks.append(len(u))
             t = self.t0
             for b0, b1 in zip(breaks[:-1], breaks[1:], strict=True):
+                t += dwell.get(b0, 0.0) if b0 > 0 else 0.0
                 pts = p[b0 : b1 + 1]
                 seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
                 cum = np.concatenate([[0.0], np.cumsum(seg)])
@@ -112,6 +125,7 @@ class RouteReference:
             return P, V, A
         P[t >= self.duration_s] = self.goal
         for leg in self.legs:
+            P[t >= leg.t0 + leg.duration] = leg.points[-1]  # at rest there until the next leg
             m = (t >= leg.t0) & (t < leg.t0 + leg.duration)
             if not m.any():
                 continue
