@@ -7,6 +7,8 @@ Public API
 - :func:`export_html` writes the self-contained static HTML file (``make demo``).
 - :func:`build_scene`, :class:`Scene`, :func:`save_png`, :class:`ViewerServer`,
   :func:`load_routes`, :func:`load_flight` for finer control.
+- :func:`constraint_meshes` (:mod:`.constraints`): the meshes of airspace constraint volumes
+  and the times each should be visible (for animated scenes).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .constraints import ConstraintMesh, constraint_meshes
 from .figures import save_png
 from .html import scene_html, write_html
 from .inputs import Flight, load_flight, load_routes
@@ -27,8 +30,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.world import World
 
 __all__ = [
-    "Flight", "Scene", "ViewerServer", "build_scene", "export_html", "load_flight",
-    "load_routes", "save_png", "scene_html", "show", "stop_servers",
+    "ConstraintMesh", "Flight", "Scene", "ViewerServer", "build_scene", "constraint_meshes",
+    "export_html", "load_flight", "load_routes", "save_png", "scene_html", "show",
+    "stop_servers",
 ]
 
 #: Servers started by :func:`show` with ``block=False``, stopped by :func:`stop_servers`.
@@ -77,7 +81,8 @@ def show(
         Do not print notes (merging, decimation, skipped routes) and URLs to stderr/stdout.
     **scene_kw
         Passed to :func:`build_scene` (``regulation``, ``start``, ``goal``, ``color_by``,
-        ``show_levels``, ``drone_scale``, ``max_faces``, ``max_grid_boxes``).
+        ``show_levels``, ``drone_scale``, ``max_faces``, ``max_grid_boxes``,
+        ``constraints``, ``constraints_at``).
 
     Returns
     -------

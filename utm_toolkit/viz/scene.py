@@ -11,6 +11,7 @@ Scene tree (paths at the root of meshcat's tree)::
     /buildings/merged_<k>        large worlds: buildings merged per colour bin
     /margins/<name>|merged       translucent inflated volumes (per-building margin)
     /geofences/<i>               translucent red volumes (when the world has geofences)
+    /constraints/<id>/<k>        airspace constraint volumes, coloured by restriction
     /levels/<i>_<alt>m           faint planes at the flight-level altitudes
     /grid/<i>_<alt>m             occupied cells as merged boxes, one mesh per level
     /routes/<planner>/tube|line  each route in its own colour
@@ -22,7 +23,6 @@ Scene tree (paths at the root of meshcat's tree)::
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ._names import node_name
 from .inputs import Flight, as_flight, as_routes, check_in_frame
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -99,12 +100,6 @@ class Scene:
 def _hex(rgb: Sequence[float]) -> int:
     r, g, b = (int(round(255 * min(max(c, 0.0), 1.0))) for c in rgb[:3])
     return (r << 16) | (g << 8) | b
-
-
-def node_name(name: str) -> str:
-    """A meshcat path element: no '/', printable, non-empty."""
-    s = re.sub(r"[^A-Za-z0-9_.\-]+", "_", str(name)).strip("_")
-    return s or "unnamed"
 
 
 def _unique(name: str, used: set[str]) -> str:
@@ -412,6 +407,8 @@ def build_scene(
     drone_scale: float | None = None,
     max_faces: int = MAX_FACES,
     max_grid_boxes: int = MAX_GRID_BOXES,
+    constraints: Any = None,
+    constraints_at: float | None = None,
 ) -> Scene:
     """Build the meshcat scene (see the module docstring for the tree).
 
@@ -444,6 +441,11 @@ def build_scene(
         Triangle budget of the buildings; above it buildings are drawn as bounding boxes.
     max_grid_boxes
         Box budget of the grid; above it the grid is block-reduced (any occupied).
+    constraints
+        A placed :class:`~utm_toolkit.geometry.constraints.ConstraintSet`: its volumes drawn
+        as semi-transparent prisms and cylinders (:mod:`.constraints`).
+    constraints_at
+        Draw only the constraints active at this time (s from their epoch).
 
     Raises
     ------
@@ -453,6 +455,8 @@ def build_scene(
     if color_by not in ("height", "kind"):
         raise InputError(f"color_by {color_by!r}; expected 'height' or 'kind'")
     results, fl, bounds = scene_inputs(world, grid, routes, flight)
+    if constraints is not None and world is None and grid is None and len(constraints):
+        bounds = _with_constraints(bounds, constraints, bool(results) or fl is not None)
     notes: list[str] = []
     b = _Builder()
     x0, y0, _, x1, y1, z1 = bounds
@@ -475,6 +479,9 @@ def build_scene(
         mesh = getattr(gf_, "mesh", gf_)
         if hasattr(mesh, "vertices") and hasattr(mesh, "faces"):
             b.mesh(f"/geofences/{i}", mesh.vertices, mesh.faces, (0.9, 0.1, 0.1), opacity=0.2)
+
+    if constraints is not None:
+        _add_constraints(b, constraints, constraints_at, z1, notes)
 
     levels = tuple(world.levels) if world is not None and world.levels else (
         tuple(grid.levels) if grid is not None else ())
@@ -586,6 +593,35 @@ def _add_margins(b: _Builder, world: World, margins: np.ndarray, max_faces: int,
     else:
         v, f = _concat(parts)
         b.mesh("/margins/merged", v, f, MARGIN_COLOR, opacity=0.18)
+
+
+def _with_constraints(bounds: tuple[float, float, float, float, float, float],
+                      constraints: Any, keep: bool
+                      ) -> tuple[float, float, float, float, float, float]:
+    """Bounds covering the constraints' footprints too (``keep``: and ``bounds``)."""
+    bb = np.array([v.bounds_xy for c in constraints for v in c.volumes])
+    tops = [v.upper_m for c in constraints for v in c.volumes if math.isfinite(v.upper_m)]
+    x0, y0 = bb[:, 0].min(), bb[:, 1].min()
+    x1, y1 = bb[:, 2].max(), bb[:, 3].max()
+    z1 = max(tops) if tops else 120.0
+    if keep:
+        x0, y0, x1, y1 = (min(x0, bounds[0]), min(y0, bounds[1]), max(x1, bounds[3]),
+                          max(y1, bounds[4]))
+        z1 = max(z1, bounds[5])
+    return (float(x0), float(y0), 0.0, float(x1), float(y1), float(z1))
+
+
+def _add_constraints(b: _Builder, constraints: Any, at: float | None, ceiling_m: float,
+                     notes: list[str]) -> None:
+    from .constraints import constraint_meshes
+
+    cs = constraints if at is None else constraints.at(at)
+    meshes = constraint_meshes(cs, ceiling_m=ceiling_m)
+    for m in meshes:
+        b.mesh(m.path, m.vertices, m.faces, m.rgb, opacity=m.opacity)
+    when = "" if at is None else f" active at {at:g} s"
+    notes.append(f"{len(meshes)} constraint volume(s){when} of {len(constraints)} "
+                 "constraint(s) drawn")
 
 
 def _add_grid(b: _Builder, grid: OccupancyGrid, max_boxes: int, notes: list[str]) -> None:
