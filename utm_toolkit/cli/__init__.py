@@ -21,8 +21,8 @@ from ..errors import Terminated, UTMError, interruption
 from . import _signals
 
 #: The command-group modules, in the order `utm --help` lists their commands.
-COMMANDS = ("plan", "paper", "world", "compare", "simulate", "vehicle", "view", "traffic",
-            "sweep")
+COMMANDS = ("plan", "paper", "world", "constraints", "compare", "simulate", "vehicle", "view",
+            "traffic", "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:

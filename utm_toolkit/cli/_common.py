@@ -79,6 +79,64 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levels", metavar="A:B:STEP|A,B,..",
                    help=".npy grids and geodata: level altitudes (m)")
     add_source_arguments(p)
+    add_constraint_arguments(p)
+
+
+def add_constraint_arguments(p: argparse.ArgumentParser) -> None:
+    """``--constraints``, ``--depart``, ``--epoch``, ``--authorised``, ``--max-wait``: a
+    timed route (`utm plan`, `utm simulate`)."""
+    g = p.add_argument_group("constraints and time")
+    g.add_argument("--constraints", metavar="FILE",
+                   help="airspace constraints (ED-269 zones, F3548 constraint details, GeoJSON "
+                   "with times, utm-constraints/1): the timed route never enters an active "
+                   "prohibited volume, nor an authorisation one unless --authorised")
+    g.add_argument("--depart", metavar="TIME",
+                   help="requested departure: seconds from the epoch or an ISO-8601/RFC3339 "
+                   "date-time (default 0); the route gets times_s beside its waypoints")
+    add_epoch_argument(g)
+    g.add_argument("--authorised", metavar="ID,...", default="",
+                   help="ids of the authorisation-requiring constraints the flight holds")
+    g.add_argument("--max-wait", type=float, default=None, metavar="S",
+                   help="longest wait on the ground and hovering together (s, default 3600)")
+
+
+def add_epoch_argument(p: Any) -> None:
+    """``--epoch RFC3339``: what the seconds of times count from."""
+    from ..geometry.constraints.timeutil import DEFAULT_EPOCH
+
+    p.add_argument("--epoch", metavar="RFC3339", default=None,
+                   help=f"the time the seconds count from (default {DEFAULT_EPOCH}); "
+                   "schedules and date-times are read against it")
+
+
+def timed_args(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The checked time and constraint options of a plan command (None when the route is
+    not timed): the epoch, the departure, the constraints read (not yet placed), the
+    authorised ids and the longest wait; before any world is loaded."""
+    from ..geometry.constraints import parse_epoch, parse_instant, read_constraints
+    from ..io.limits import MAX_DURATION_S
+
+    if getattr(args, "constraints", None) is None and getattr(args, "depart", None) is None:
+        return None
+    check_arg(args, "max_wait", 0.0, MAX_DURATION_S, unit="s")
+    epoch = parse_epoch(args.epoch)
+    depart = 0.0 if args.depart is None else parse_instant(args.depart, epoch, "--depart")
+    cs = None if args.constraints is None else read_constraints(args.constraints, epoch=epoch)
+    ids = [a.strip() for a in (args.authorised or "").split(",") if a.strip()]
+    return {"epoch": epoch, "depart": depart, "constraints": cs, "authorised": ids,
+            "max_wait": 3600.0 if args.max_wait is None else args.max_wait}
+
+
+def route_timing(vehicle: Any, cruise_m_s: float | None) -> Any:
+    """The route follower's timing of a vehicle (route -> rest-to-rest legs), as `utm
+    simulate` flies it."""
+    import functools
+
+    from ..sim.flight import check_flight_options
+    from ..traffic.profile import Speeds, legs_of
+
+    cruise = check_flight_options(vehicle, cruise_speed_m_s=cruise_m_s)[3]
+    return functools.partial(legs_of, speeds=Speeds.of_vehicle(vehicle, cruise))
 
 
 def parse_numbers(text: str, flag: str, expected: str, count: int | None = None,
@@ -191,6 +249,9 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
         opts.setdefault(res_option, res)
     planner = make_planner(args.planner, **opts)
     airspace = Airspace.parse(args.airspace)  # before the (slow) world load
+    timed = timed_args(args)
+    timing = None if timed is None else route_timing(getattr(args, "vehicle", "ardrone2"),
+                                                     getattr(args, "cruise_speed", None))
     source = load_source(args)
     if grid_planner:
         check_grid_resolution(source, res)
@@ -202,7 +263,21 @@ def run_plan_from_args(args: argparse.Namespace) -> tuple[PlanResult, Problem]:
     problem = Problem(start, goal, grid=source.grid, world=source.world,
                       margin_m=margin, regulation=args.regulation,
                       time_budget_s=args.time_budget, seed=args.seed, airspace=airspace)
-    result = plan(problem, planner, smooth=args.smooth)
+    if timed is None:
+        result = plan(problem, planner, smooth=args.smooth)
+    else:
+        from ..planners.timed import plan_timed
+
+        assert timing is not None
+        cs = timed["constraints"]
+        if cs is not None:
+            if source.world is None:
+                raise InputError(f"--constraints needs a world with buildings; {source.name} "
+                                 "is an occupancy grid only")
+            cs = cs.place(source.world)
+            args.constraint_set = cs  # the viewers draw it
+        result = plan_timed(problem, cs, timed["depart"], timing, planner, smooth=args.smooth,
+                            authorised=timed["authorised"], max_wait_s=timed["max_wait"])
     if result.status in (Status.INVALID_START, Status.INVALID_GOAL):
         # a start or goal that cannot be planned from is bad input: one line, exit 2
         raise InvalidEndpointError(result.status.value.removeprefix("invalid_"),

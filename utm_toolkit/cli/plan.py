@@ -18,6 +18,11 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--geojson", metavar="FILE", help="also write the route as GeoJSON "
                    "(WGS84 [lon, lat, z]; needs a georeferenced world, e.g. OpenStreetMap)")
     p.add_argument("--view", action="store_true", help="show the result in the browser")
+    p.add_argument("--vehicle", default="ardrone2", metavar="NAME|FILE",
+                   help="timed routes (--depart, --constraints): the vehicle whose speed "
+                   "profile times the route (default ardrone2)")
+    p.add_argument("--cruise-speed", type=float, default=None, metavar="M_S",
+                   help="timed routes: horizontal cruise speed (m/s), default the vehicle's")
     p.set_defaults(func=_cmd_plan)
 
     p = sub.add_parser("planners", help="list registered planners")
@@ -47,7 +52,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         from ..viz import show
 
         where = show(world=problem.world, grid=problem.grid, routes=[result],
-                     margin_m=problem.margin_m, serve=True)
+                     margin_m=problem.margin_m, serve=True,
+                     constraints=getattr(args, "constraint_set", None))
         print(f"view: {where}", file=sys.stderr)
     return 0
 
@@ -65,9 +71,22 @@ def format_result(r: Any) -> str:
         lines.append(f"clearance {r.min_clearance_m:.2f} m (measured minimum)")
     if r.message:
         lines.append(f"note      {r.message}")
+    timing = r.info.get("timing") if isinstance(r.info, dict) else None
+    if timing:
+        cons = r.info.get("constraints") or {}
+        mode = f" ({cons['mode']})" if cons.get("mode") else ""
+        lines.append(f"timing    take-off {timing['takeoff_s']:.2f} s, arrival "
+                     f"{timing['arrival_s']:.2f} s{mode}; ground wait "
+                     f"{timing['ground_wait_s']:.2f} s, hover {timing['hover_s']:.2f} s")
+    if cons_ := (r.info.get("constraints") if isinstance(r.info, dict) else None):
+        lines.append(f"constraints {len(cons_.get('considered', []))} restricting, avoided "
+                     f"{', '.join(cons_.get('avoided', [])) or 'none'}; "
+                     f"{cons_.get('intrusions', 0)} intrusions (exact 4D check)")
     if r.waypoints:
         lines.append(f"waypoints {len(r.waypoints)}:")
-        lines += [f"  ({x:9.2f}, {y:9.2f}, {z:7.2f})" for x, y, z in r.waypoints]
+        times = r.times_s or (None,) * len(r.waypoints)
+        lines += [f"  ({x:9.2f}, {y:9.2f}, {z:7.2f})" + ("" if t is None else f"  t {t:9.2f} s")
+                  for (x, y, z), t in zip(r.waypoints, times, strict=True)]
     return "\n".join(lines)
 
 

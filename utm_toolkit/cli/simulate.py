@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from ._common import add_plan_arguments, check_arg, run_plan_from_args
 
@@ -89,22 +90,58 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         cruise_speed_m_s=args.cruise_speed, dt_s=args.dt, integrator=args.integrator,
         seed=args.seed,
     )
+    flown_check = _flown_constraints(args, flight, result)
     if out is not None:
         # each file through a temporary name: a full disk leaves no truncated file
         atomic_write(out / "route.json", json.dumps(result.to_json(), allow_nan=False),
                      "--out route.json")
         write_trajectory_csv(flight, out / "trajectory.csv")
-        atomic_write(out / "flight.json", json.dumps(flight.to_json(), allow_nan=False),
-                     "--out flight.json")
+        atomic_write(out / "flight.json", json.dumps(_flight_json(flight, flown_check),
+                                                     allow_nan=False), "--out flight.json")
     if args.json:
-        print(json.dumps(flight.to_json(), allow_nan=False))
+        print(json.dumps(_flight_json(flight, flown_check), allow_nan=False))
     else:
         print(format_flight(flight))
+        if flown_check is not None:
+            print(f"constraints    {len(flown_check['intrusions'])} intrusions of the flown "
+                  f"trajectory into {flown_check['checked_volumes']} restricting volumes "
+                  "(exact 4D check)")
         if args.out:
             print(f"wrote          {Path(args.out) / 'route.json'}, trajectory.csv, flight.json")
     if args.view:
         from ..viz import show
 
         show(world=problem.world, grid=problem.grid, routes=[result], flight=flight,
-             margin_m=problem.margin_m, serve=True)
+             margin_m=problem.margin_m, serve=True,
+             constraints=getattr(args, "constraint_set", None))
     return 0
+
+
+def _flown_constraints(args: argparse.Namespace, flight: object, result: object
+                       ) -> dict[str, Any] | None:
+    """The exact 4D check of the flown trajectory (its samples, straight lines between
+    them) against the restricting constraints; None without constraints."""
+    from ..geometry.constraints import TimedPieces, intrusions
+    from ..sim.flight import FlightResult
+
+    cs = getattr(args, "constraint_set", None)
+    assert isinstance(flight, FlightResult)
+    if cs is None or flight.start_s is None:
+        return None
+    ids = [a.strip() for a in (args.authorised or "").split(",") if a.strip()]
+    relevant = cs.restricting(ids)
+    found = intrusions(relevant, TimedPieces.from_rows(flight.start_s + flight.t,
+                                                      flight.states[:, 0:3]))
+    return {"checked_volumes": len(relevant.volume_refs()),
+            "intrusions": [x.to_json() for x in found],
+            "timing": dict(getattr(result, "info", {}).get("timing", {}))}
+
+
+def _flight_json(flight: object, check: dict[str, Any] | None) -> dict[str, Any]:
+    from ..sim.flight import FlightResult
+
+    assert isinstance(flight, FlightResult)
+    out = flight.to_json()
+    if check is not None:
+        out["constraints"] = check
+    return out

@@ -8,7 +8,7 @@ from typing import Any
 from ..errors import InputError
 from ..io.limits import MAX_MARGIN_M
 from ..io.outputs import check_output_file
-from ._common import check_arg
+from ._common import add_epoch_argument, check_arg
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -45,6 +45,13 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="port for the live server (default: a free one)")
     p.add_argument("--max-faces", type=int, default=None, metavar="N",
                    help="triangle budget of the buildings before they become boxes")
+    p.add_argument("--constraints", metavar="FILE",
+                   help="draw the airspace constraints of FILE (ED-269, F3548, GeoJSON, "
+                   "utm-constraints/1): prohibited red, authorisation orange, conditional "
+                   "yellow, none grey")
+    p.add_argument("--at", metavar="TIME", help="with --constraints: only those active then "
+                   "(seconds from the epoch or an ISO-8601/RFC3339 date-time)")
+    add_epoch_argument(p)
     p.set_defaults(func=_view)
 
 
@@ -52,8 +59,9 @@ def _view(args: argparse.Namespace) -> int:
     from .. import viz
     from ..geometry.loaders import load_source, load_world
 
-    if args.world is None and args.grid is None and not args.routes and args.flight is None:
-        raise InputError("utm view needs --world, --grid, --routes or --flight")
+    if args.world is None and args.grid is None and not args.routes and args.flight is None \
+            and args.constraints is None:
+        raise InputError("utm view needs --world, --grid, --routes, --flight or --constraints")
     # Outputs and numbers before the scene is built.
     for flag in ("html", "png"):
         if getattr(args, flag) is not None:
@@ -61,7 +69,18 @@ def _view(args: argparse.Namespace) -> int:
     check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m")
     check_arg(args, "max_faces", 12, 100_000_000, integer=True)
     check_arg(args, "port", 0, 65535, integer=True)
+    cs, at = None, None
+    if args.constraints is not None:
+        from ..geometry.constraints import parse_epoch, parse_instant, read_constraints
+
+        epoch = parse_epoch(args.epoch)
+        at = None if args.at is None else parse_instant(args.at, epoch, "--at")
+        cs = read_constraints(args.constraints, epoch=epoch)
+    elif args.at is not None:
+        raise InputError("--at needs --constraints")
     world = load_world(args.world) if args.world is not None else None
+    if cs is not None:
+        cs = cs.place(world)
     grid = None
     if args.grid is not None:
         grid = load_source(args.grid).grid
@@ -76,6 +95,8 @@ def _view(args: argparse.Namespace) -> int:
                           "show_levels": not args.no_levels}
     if args.max_faces is not None:
         kw["max_faces"] = args.max_faces
+    if cs is not None:
+        kw.update(constraints=cs, constraints_at=at)
     viz.show(world=world, grid=grid, routes=routes, flight=flight, margin_m=args.margin,
              html=args.html, png=args.png, serve=args.serve, port=args.port, block=True, **kw)
     return 0
