@@ -1449,12 +1449,72 @@ def _engine_cases(b: _Builder) -> None:
                   expect=(2,), timeout_s=30.0, post="no_tmp")
 
 
+def _constraints_cases(b: _Builder) -> None:
+    """Hostile constraints files (every reader) and times for `utm constraints info` and
+    `utm plan --constraints`."""
+    ring = [[10.0, 10.0], [30.0, 10.0], [30.0, 30.0], [10.0, 30.0]]
+    good = {"format": "utm-constraints/1", "constraints": [
+        {"id": "a", "restriction": "prohibited", "volumes": [
+            {"outline_polygon": ring, "altitude_lower": 1.0, "altitude_upper": 60,
+             "time_start": 0, "time_end": 600}]}]}
+    files = _json_file_variants(b, "constraints", good)
+    zone = {"identifier": "Z", "country": "FIN", "type": "COMMON", "restriction": "PROHIBITED",
+            "applicability": [{"permanent": "YES"}], "zoneAuthority": [{}],
+            "geometry": [{"uomDimensions": "M", "lowerLimit": 0,
+                          "lowerVerticalReference": "AGL", "upperLimit": 60,
+                          "upperVerticalReference": "AGL", "horizontalProjection": {
+                              "type": "Circle", "center": [25.0, 60.0], "radius": 50}}]}
+    variants: dict[str, Any] = {
+        "many": {"format": "utm-constraints/1", "constraints": [good["constraints"][0]]
+                 * 20_000},
+        "vertices": {"format": "utm-constraints/1", "constraints": [
+            {"id": "v", "restriction": "prohibited", "volumes": [
+                {"outline_polygon": [[float(i), float(i % 7)] for i in range(200_000)]}]}]},
+        "radius": {"format": "utm-constraints/1", "constraints": [
+            {"id": "r", "restriction": "prohibited", "volumes": [
+                {"outline_circle": {"center": [0, 0], "radius": 1e300}}]}]},
+        "times": {"format": "utm-constraints/1", "constraints": [
+            {"id": "t", "restriction": "prohibited", "volumes": [
+                {"outline_polygon": ring, "time_start": "9" * 5000}]}]},
+        "ed269": {"features": [zone]},
+        "ed269_unit": {"features": [dict(zone, geometry=[dict(zone["geometry"][0],
+                                                              uomDimensions="KM")])]},
+        "ed269_time": {"features": [dict(zone, applicability=[{"permanent": "NO", "schedule": [
+            {"day": ["MON"], "startTime": "x" * 5000, "endTime": "10:00Z"}]}])]},
+        "ed269_nested": {"features": [dict(zone, geometry=[{"horizontalProjection": [[[[]]]]}])]},
+        "f3548": {"volumes": [{"volume": {"outline_circle": {"center": {"lng": 1e400},
+                                                             "radius": {"value": 5}}}}]},
+        "geojson": {"type": "FeatureCollection", "features": [{"type": "Feature",
+                                                               "geometry": None}]},
+        "format": {"format": "utm-constraints/9"},
+    }
+    for name, doc in variants.items():
+        files[name] = b.put(f"constraints/{name}.json", json.dumps(doc))
+    for name, p in files.items():
+        b.add("constraints", ["constraints", "info", str(p), "--json"],
+              expect=(0,) if name in ("ok", "ed269") else (2,), timeout_s=60.0)
+        if b.rng.random() < 0.3:
+            b.add("constraints", ["plan", "--world", "city:1", "--start=-95,-95,0", "--goal",
+                                  "95,95,0", "--constraints", str(p)], timeout_s=60.0)
+    for v in [*NUMS, "2026-13-01T00:00:00Z", "2026-01-01T25:00:00Z", "tomorrow"]:
+        b.add("constraints", ["constraints", "info", str(files["ok"]), f"--at={v}"],
+              timeout_s=60.0)
+        b.add("constraints", ["constraints", "info", str(files["ok"]), f"--epoch={v}"],
+              timeout_s=60.0)
+    for v in NUMS[:14]:
+        b.add("constraints", ["plan", "--world", "city:1", "--start=-95,-95,0", "--goal",
+                              "95,95,0", "--constraints", str(files["ok"]),
+                              f"--depart={v}"], timeout_s=60.0)
+        b.add("constraints", ["plan", "--world", "city:1", "--start=-95,-95,0", "--goal",
+                              "95,95,0", "--depart", "0", f"--max-wait={v}"], timeout_s=60.0)
+
+
 GROUPS: tuple[Callable[[_Builder], None], ...] = (
     _map_yaml_cases, _map_file_cases, _levels_cases, _pgm_cases, _npy_cases, _sdf_cases,
     _city_cases, _cli_cases, _routes_cases, _flight_cases, _pairs_cases, _vehicle_cases,
     _regulation_cases, _output_cases, _signal_cases, _geodata_cases, _export_cases,
     _traffic_cases, _study_cases, _study_caps_cases, _compare_folder_cases,
-    _study_folder_cases, _engine_cases,
+    _study_folder_cases, _engine_cases, _constraints_cases,
 )
 
 

@@ -60,7 +60,7 @@ def test_scene_draws_every_volume_or_those_active_at_a_time() -> None:
     objs = {c["path"]: c for c in (umsgpack.unpackb(b) for b in scene.commands)
             if c["type"] == "set_object"}
     mat = objs["/constraints/fire/0"]["object"]["materials"][0]
-    assert mat["transparent"] and mat["opacity"] == pytest.approx(0.25)
+    assert mat["transparent"] and mat["opacity"] == pytest.approx(0.35)
     assert mat["color"] == int("E01F1F", 16)
     later = build_scene(world=w, constraints=cs, constraints_at=2000.0)
     assert sorted(p for p in later.paths if p.startswith("/constraints/")) == [

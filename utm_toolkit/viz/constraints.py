@@ -29,7 +29,7 @@ RESTRICTION_COLORS: dict[str, RGB] = {
     "prohibited": (0.88, 0.12, 0.12), "authorisation": (1.0, 0.55, 0.05),
     "conditional": (0.95, 0.85, 0.10), "none": (0.60, 0.60, 0.60)}
 #: Opacity of the volumes.
-OPACITY = 0.25
+OPACITY = 0.35
 #: Sides of a drawn cylinder.
 CYLINDER_SECTIONS = 48
 
