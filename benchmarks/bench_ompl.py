@@ -80,7 +80,7 @@ def run(quick: bool = False) -> str:
     """Run the benchmark and return the printed table."""
     from utm_toolkit.geometry.loaders.city import generate_city
     from utm_toolkit.planners.base import Problem
-    from utm_toolkit.planners.ompl_rrt import available_planners, ompl_unavailable_reason
+    from utm_toolkit.planners.ompl import available_planners, ompl_unavailable_reason
     from utm_toolkit.planners.run import plan
 
     reason = ompl_unavailable_reason()
