@@ -215,15 +215,19 @@ def _dedup(points: np.ndarray) -> np.ndarray:
 
 # ============================================================================ scheduling
 @dataclass(frozen=True)
-class _Context:
-    grown: ConstraintSet  # the restricting constraints, grown by margin + buffer_m
+class TimingContext:
+    """What :func:`schedule` keeps a route out of: the restricting constraints already
+    grown by the distance to keep (m), the requested departure (s), the longest wait (s),
+    the time buffer on both sides of each activity (s), and the route timing."""
+
+    grown: ConstraintSet
     depart_s: float
     max_wait_s: float
     buffer_s: float
     timing: RouteTiming
 
 
-def schedule(points: np.ndarray, stops: Sequence[int], ctx: _Context) -> TimedRoute | None:
+def schedule(points: np.ndarray, stops: Sequence[int], ctx: TimingContext) -> TimedRoute | None:
     """The earliest-arriving timing of a fixed route: the take-off time and the hovers at
     its rest points (leg ends) that keep it out of the grown, active volumes of ``ctx``
     (activity widened by its buffer), waiting at most ``max_wait_s`` in all; waiting on the
@@ -302,7 +306,7 @@ def _sipp(D: Sequence[float], forb: Sequence[list[Interval]], safe: Sequence[lis
     return deps
 
 
-def _entry_stops(points: np.ndarray, ctx: _Context) -> tuple[np.ndarray, list[int]]:
+def _entry_stops(points: np.ndarray, ctx: TimingContext) -> tuple[np.ndarray, list[int]]:
     """``points`` with a stop :data:`STOP_BACK_M` before each entry into a grown volume that
     is not active all the time (where a hover can wait for it), and their indices."""
     legs = time_legs(points, (), ctx.timing)
@@ -341,7 +345,7 @@ def _entry_stops(points: np.ndarray, ctx: _Context) -> tuple[np.ndarray, list[in
     return np.asarray(out, float), stops
 
 
-def _best_timing(points: np.ndarray, ctx: _Context) -> TimedRoute | None:
+def _best_timing(points: np.ndarray, ctx: TimingContext) -> TimedRoute | None:
     """The earliest timing of a route: at its own rest points, or with stops before the
     entries into time-varying volumes (those where no hover happens dropped again)."""
     pts = _dedup(points)
@@ -439,7 +443,7 @@ def plan_timed(problem: Problem, constraints: ConstraintSet | None, depart_s: fl
         cs = cs.known_at(float(known_at))
     relevant = cs.restricting(authorised)
     grow = problem.max_margin_m + bm
-    ctx = _Context(relevant.grown(grow), depart, wmax, bs, timing)
+    ctx = TimingContext(relevant.grown(grow), depart, wmax, bs, timing)
     notes: list[str] = []
     candidates: list[_Candidate] = []
     summary: list[dict[str, Any]] = []
@@ -571,4 +575,4 @@ def _checked(v: Any, what: str, lo: float, hi: float, unit: str) -> float:
 
 
 __all__ = ["BUFFER_M", "BUFFER_S", "MAX_WAIT_S", "LegLike", "RouteTiming", "TimedRoute",
-           "plan_timed", "schedule", "time_legs"]
+           "TimingContext", "plan_timed", "schedule", "time_legs"]
