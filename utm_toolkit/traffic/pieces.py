@@ -103,47 +103,6 @@ def still(pieces: np.ndarray) -> np.ndarray:
         (np.abs(pieces[:, BY] - pieces[:, AY]) <= 1e-6)  # type: ignore[no-any-return]
 
 
-def _crossings(C: np.ndarray, t: np.ndarray, step: float) -> np.ndarray:
-    """Instants at which the non-decreasing piecewise-linear ``C(t)`` (values at ``t``)
-    first reaches each multiple of ``step`` above ``C[0]``."""
-    n = int(math.floor((C[-1] - C[0]) / step + 1e-12))
-    if n <= 0:
-        return np.zeros(0)
-    targets = C[0] + step * np.arange(1, n + 1)
-    k = np.clip(np.searchsorted(C, targets, side="left"), 1, len(C) - 1)
-    c0, c1 = C[k - 1], C[k]
-    f = np.where(c1 > c0, (targets - c0) / np.where(c1 > c0, c1 - c0, 1.0), 1.0)
-    return t[k - 1] + f * (t[k] - t[k - 1])  # type: ignore[no-any-return]
-
-
-def _run_pieces(t: np.ndarray, p: np.ndarray, ch: float, cv: float, cs: float) -> np.ndarray:
-    """The pieces of one run (rows ``t`` (n,), ``p`` (n, 3), collinear and monotone)."""
-    dh = np.hypot(np.diff(p[:, 0]), np.diff(p[:, 1]))
-    dz = np.abs(np.diff(p[:, 2]))
-    H = np.concatenate([[0.0], np.cumsum(dh)])
-    Z = np.concatenate([[0.0], np.cumsum(dz)])
-    span = t[-1] - t[0]
-    cuts = np.concatenate([t[:1], _crossings(H, t, ch), _crossings(Z, t, cv),
-                           t[0] + cs * np.arange(1, int(math.floor(span / cs + 1e-12)) + 1),
-                           t[-1:]])
-    cuts = np.unique(np.clip(cuts, t[0], t[-1]))
-    # drop cuts within a microsecond of the previous one (the last cut stays the run's end)
-    keep = np.concatenate([[True], np.diff(cuts) > 1e-6])
-    cuts = cuts[keep]
-    if len(cuts) < 2:
-        cuts = np.array([t[0], t[-1]])
-    cuts[-1] = t[-1]
-    P = np.column_stack([np.interp(cuts, t, p[:, k]) for k in range(3)])
-    P[0], P[-1] = p[0], p[-1]
-    out = np.empty((len(cuts) - 1, 8))
-    out[:, AX], out[:, AY] = P[:-1, 0], P[:-1, 1]
-    out[:, BX], out[:, BY] = P[1:, 0], P[1:, 1]
-    out[:, Z0] = np.minimum(P[:-1, 2], P[1:, 2])
-    out[:, Z1] = np.maximum(P[:-1, 2], P[1:, 2])
-    out[:, T0], out[:, T1] = cuts[:-1], cuts[1:]
-    return out
-
-
 def row_pieces(t: np.ndarray, p: np.ndarray, shape: IntentShape) -> np.ndarray:
     """The pieces (m, 8) of a trajectory's rows ``t`` (n,) s, ``p`` (n, 3) m (see the module
     docstring). A single row gives one piece of no duration."""
@@ -154,17 +113,11 @@ def row_pieces(t: np.ndarray, p: np.ndarray, shape: IntentShape) -> np.ndarray:
         if len(t):
             out[0] = (p[0, 0], p[0, 1], p[0, 0], p[0, 1], p[0, 2], p[0, 2], t[0], t[0])
         return out
-    d = np.diff(p, axis=0)
-    length = np.linalg.norm(d, axis=1)
-    moving = length > 1e-9
-    u = np.where(moving[:, None], d / np.where(moving, length, 1.0)[:, None], 0.0)
-    turn = (moving[1:] != moving[:-1]) | \
-        (moving[1:] & (np.linalg.norm(u[1:] - u[:-1], axis=1) > SAME_DIRECTION))
-    bounds = np.concatenate([[0], np.flatnonzero(turn) + 1, [len(t) - 1]])
+    from ._piece_kernels import row_pieces_kernel
+
     ch, cv, cs = shape.key
-    parts = [_run_pieces(t[a:b + 1], p[a:b + 1], ch, cv, cs)
-             for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
-    return np.concatenate(parts) if parts else np.zeros((0, 8))
+    return row_pieces_kernel(np.ascontiguousarray(t), np.ascontiguousarray(p), ch, cv, cs,
+                             SAME_DIRECTION)  # type: ignore[no-any-return]
 
 
 def rest_pieces(xyz: np.ndarray | tuple[float, float, float], t0: float, t1: float,

@@ -20,6 +20,11 @@ from .separation import SpaceTimeIndex
 #: its result never disagrees by round-off.
 SEARCH_PAD_S = 1e-4
 
+#: log2 of the bucket table: at first, and at most. The table doubles when its entries
+#: outnumber its buckets by :data:`LOAD`, so a day of traffic's chains stay short.
+TABLE_BITS = (20, 25)
+LOAD = 2
+
 
 class Reservations:
     """Accepted flights' intent pieces (``(m, 8)`` arrays of :mod:`.pieces`) with a
@@ -36,8 +41,8 @@ class Reservations:
         self.R = float(shape.reach)
         self.bv = float(shape.buffer_v)
         # buckets about one piece's volume: its reach around a chunk, its height, a time chunk
-        cell = max(2.0 * self.R + shape.chunk_h, 10.0)
-        self.index = SpaceTimeIndex(cell, max(2.0 * self.bv, 5.0), 30.0, 22)
+        self._cells = (max(2.0 * self.R + shape.chunk_h, 10.0), max(2.0 * self.bv, 5.0), 30.0)
+        self.index = SpaceTimeIndex(*self._cells, TABLE_BITS[0])
         self.S = np.empty((1 << 14, 8))
         self.owner = np.empty(1 << 14, dtype=np.int64)
         self.n = 0
@@ -75,6 +80,25 @@ class Reservations:
         lo, hi = piece_boxes(np.ascontiguousarray(pieces, dtype=float), self.R, self.bv)
         self.index.insert(lo, hi, np.arange(self.n, self.n + m))
         self.n += m
+        bits = self.index.mask.bit_length()
+        if self.index.n_ent > LOAD * (self.index.mask + 1) and bits < TABLE_BITS[1]:
+            self._rehash(bits + 1)
+
+    def _rehash(self, bits: int) -> None:
+        """The index rebuilt with a table of ``2**bits`` buckets (the same entries)."""
+        from ._intent_kernels import piece_boxes
+
+        old = self.index
+        new = SpaceTimeIndex(*self._cells, bits)
+        new.stamp = old.stamp
+        new.run = old.run
+        new.nxt = np.empty(max(old.n_ent, 1 << 16), dtype=np.int64)
+        new.ent = np.empty_like(new.nxt)
+        self.index = None  # type: ignore[assignment]
+        del old
+        lo, hi = piece_boxes(self.S[: self.n], self.R, self.bv)
+        new.insert(lo, hi, np.arange(self.n))
+        self.index = new
 
     def conflicts(self, pieces: np.ndarray, pad_s: float = 0.0) -> int:
         """Owner of a reserved piece that one of ``pieces`` (absolute times) conflicts with

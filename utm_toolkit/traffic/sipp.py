@@ -115,8 +115,7 @@ def plan_sipp(corr: Corridor, res: Reservations, request_s: float, latest_depart
             hi = min(wait_end, latest_arrival_s - D)
             if hi < g:
                 return
-            bad = res.bad_departures(corr.pieces(leg), g, hi)
-            tau = earliest_free(bad, g, hi)
+            tau = _LazyBad(res, corr.pieces(leg), g, hi).earliest(g, hi)
             if math.isfinite(tau):
                 st = (GOAL, 0, False)
                 if tau + D < best.get(st, math.inf):
@@ -132,7 +131,7 @@ def plan_sipp(corr: Corridor, res: Reservations, request_s: float, latest_depart
         ivs = safe(target)
         if not ivs:
             return
-        bad = res.bad_departures(corr.pieces(leg), g, hi_all)
+        bad = _LazyBad(res, corr.pieces(leg), g, hi_all)
         for j, (a, b) in enumerate(ivs):
             lo = max(g, a - D)
             hi = min(hi_all, b - D)
@@ -142,7 +141,7 @@ def plan_sipp(corr: Corridor, res: Reservations, request_s: float, latest_depart
                 break
             if lo > hi:
                 continue
-            tau = earliest_free(bad, lo, hi)
+            tau = bad.earliest(lo, hi)
             if not math.isfinite(tau):
                 continue
             st = (target, j, vertical)
@@ -208,6 +207,63 @@ def plan_sipp(corr: Corridor, res: Reservations, request_s: float, latest_depart
         s = prev
     moves.reverse()
     return TimedPlan(tuple(m[0] for m in moves), tuple(m[1] for m in moves)), stats
+
+
+class _LazyBad:
+    """A move's bad departures in ``[lo, hi]``, asked of the reservations a window at a
+    time from ``lo`` on: most moves depart within seconds of the earliest time, and a
+    query's cost grows with the time it spans.
+
+    Within the covered window ``[lo, cover]`` the merged intervals are exact (every
+    conflicting interval that meets the window is returned whole), so a free departure
+    found there is free."""
+
+    #: the first window (s); each next one is twice the last
+    FIRST_S = 60.0
+
+    __slots__ = ("res", "pieces", "hi", "cover", "step", "bad")
+
+    def __init__(self, res: Reservations, pieces: np.ndarray, lo: float, hi: float) -> None:
+        self.res = res
+        self.pieces = pieces
+        self.hi = hi
+        self.cover = lo
+        self.step = self.FIRST_S
+        self.bad = res.bad_departures(pieces, lo, min(hi, lo + self.step))
+        self.cover = min(hi, lo + self.step)
+
+    def earliest(self, a: float, b: float) -> float:
+        """The earliest departure in ``[a, b]`` (within the move's ``[lo, hi]``) free of
+        conflicts, or ``inf``."""
+        b = min(b, self.hi)
+        while True:
+            top = min(b, self.cover)
+            if top >= a:
+                tau = earliest_free(self.bad, a, top)
+                if math.isfinite(tau):
+                    return tau
+            if self.cover >= b:
+                return math.inf
+            # the next window starts where the bad intervals known so far end (a pair that
+            # meets the old window's end is already known whole)
+            self.step *= 2.0
+            new = min(self.hi, self.cover + self.step)
+            more = self.res.bad_departures(self.pieces, self.cover, new)
+            self.cover = new
+            if len(more):
+                self.bad = _merged(np.concatenate([self.bad, more]))
+
+
+def _merged(iv: np.ndarray) -> np.ndarray:
+    """Sorted, merged closed intervals (k, 2)."""
+    iv = iv[np.argsort(iv[:, 0], kind="stable")]
+    out = [list(iv[0])]
+    for a, b in iv[1:]:
+        if a <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return np.array(out, dtype=float)
 
 
 def _complement(bad: np.ndarray, lo: float, hi: float) -> list[tuple[float, float]]:
