@@ -180,7 +180,8 @@ def run_one(instance: Any, config: PlannerConfig, scenario: Scenario, run: int, 
             "airspace": str(problem.space)}
     t0 = time.perf_counter()
     try:
-        res = finish(instance.plan(problem), problem, smooth)
+        res = finish(instance.plan(problem), problem,
+                     smooth and getattr(instance.specs, "shortens", True))
     except Exception as exc:  # a planner's failure is data, not a crash
         intr = interruption(exc)
         if intr is not None:  # a signal that native code wrapped

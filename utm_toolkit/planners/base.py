@@ -248,6 +248,9 @@ class PlannerSpecs:
         The :class:`Problem` airspaces it honours (``"levels"``, ``"band"``).
     needs_world
         It needs ``problem.world`` (geometric planners); grid planners can plan on a grid.
+    shortens
+        Its routes may be shortened by the common exact-certified shortcuts (false for a
+        planner whose route is the answer as it is, e.g. one on a fixed route network).
     """
 
     deterministic: bool = True
@@ -255,6 +258,7 @@ class PlannerSpecs:
     complete: str = "none"
     airspaces: frozenset[str] = frozenset({"levels"})
     needs_world: bool = False
+    shortens: bool = True
 
     def __post_init__(self) -> None:
         if self.optimal not in ("lattice", "asymptotic", "none"):

@@ -45,7 +45,7 @@ def plan(problem: Problem, planner: str | Planner = "astar3d", *, smooth: bool =
         raise PlanningError(why)
     # a planner written before terminations takes the problem alone
     res = inst.plan(problem) if termination is None else inst.plan(problem, termination)
-    return finish(res, problem, smooth)
+    return finish(res, problem, smooth and inst.specs.shortens)
 
 
 def finish(result: PlanResult, problem: Problem, smooth: bool = True) -> PlanResult:
