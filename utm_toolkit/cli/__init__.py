@@ -22,7 +22,7 @@ from . import _signals
 
 #: The command-group modules, in the order `utm --help` lists their commands.
 COMMANDS = ("plan", "paper", "world", "compare", "simulate", "vehicle", "view", "traffic",
-            "sweep")
+            "network", "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:
