@@ -172,5 +172,5 @@ def test_console_script_and_module_entry() -> None:
         assert r.returncode == 0, r.stderr
         listed = re.findall(r"^    (\S+)", r.stdout, flags=re.M)
         assert listed == ["plan", "planners", "reproduce-paper", "world", "regulations",
-                          "constraints", "compare", "simulate", "vehicle", "view", "traffic",
+                          "constraints", "compare", "simulate", "vehicle", "view", "traffic", "network",
                           "sweep"], cmd

@@ -23,7 +23,7 @@ from .base import Planner, PlannerSpecs
 
 GROUP = "utm_toolkit.planners"
 #: The planners our own pyproject declares one by one (OMPL's come from a provider).
-BUILTINS = ("astar2d", "astar3d")
+BUILTINS = ("astar2d", "astar3d", "network")
 
 __all__ = ["BUILTINS", "GROUP", "LOCAL", "PlannerEntry", "PlannerRegistry", "RegistryProblem",
            "available", "get_planner_class", "make_planner", "planner_class_problem",

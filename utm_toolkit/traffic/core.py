@@ -743,4 +743,6 @@ def _metrics(strategy: str, outcomes: Sequence[FlightOutcome], report: ConflictR
         out["unmanaged_los_events"] = unmanaged.los_events
         out["conflict_pairs_removed"] = unmanaged.conflict_pairs - report.conflict_pairs
         out["los_events_removed"] = unmanaged.los_events - report.los_events
+    # a strategy's own figures (the corridors' per-edge occupancy, ...)
+    out.update(dict(getattr(strat, "metrics", None) or {}))
     return out

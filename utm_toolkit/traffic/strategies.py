@@ -41,7 +41,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 GROUP = "utm_toolkit.traffic_strategies"
 #: The strategies our own pyproject declares, in the order they are listed.
-BUILTINS = ("none", "layers", "deconflict")
+BUILTINS = ("none", "layers", "deconflict", "corridors")
 
 
 #: Strategy options are the toolkit's typed options (validated the same way as planners').

@@ -85,12 +85,12 @@ class NetworkSpec:
     sectors: int = 0
     spacing_m: float = 0.0
     merge_m: float = 10.0
-    simplify_m: float = 1.0
+    simplify_m: float = 4.0
     turn_deg: float = 45.0
     headway_m: float = 30.0
     min_width_m: float = 2.0
     max_width_m: float = 20.0
-    link_nodes: int = 3
+    link_nodes: int = 8
     link_radius_m: float = 400.0
 
     def __post_init__(self) -> None:
@@ -486,52 +486,66 @@ def prune(net: Network) -> tuple[Network, int]:
 
 
 # ----------------------------------------------------------------------------- attaching
-def access_nodes(net: Network) -> tuple[np.ndarray, np.ndarray]:
-    """The nodes a ground point may be linked to: per ground position of the network's
-    non-pad nodes, the lowest one. ``(node indices (M,), their xy (M, 2))``."""
-    cand = np.flatnonzero(net.nodes[:, 2] > GROUND_M)
+def access_nodes(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nodes a ground point may be linked to: the network's non-pad nodes in its largest
+    strongly connected component (of the cruise and transition edges: a link into a pocket
+    of the network leads nowhere). ``(node indices (M,), their xy (M, 2), the index of their
+    ground position (M,))``, by ground position then altitude."""
+    air = net.nodes[:, 2] > GROUND_M
+    if (net.kinds != VERTIPORT).any():
+        lab = net.strong_components(exclude=net.kinds == VERTIPORT)
+        c = net.kinds == CRUISE
+        main = np.bincount(lab[np.concatenate([net.src[c], net.dst[c]])]).argmax() \
+            if c.any() else np.bincount(lab[air]).argmax()
+        air &= lab == main
+    cand = np.flatnonzero(air)
     if not len(cand):
-        return cand, np.zeros((0, 2))
+        return cand, np.zeros((0, 2)), cand
     key = np.round(net.nodes[cand, :2], 3)
     order = np.lexsort((net.nodes[cand, 2], key[:, 1], key[:, 0]))
     cand, key = cand[order], key[order]
     first = np.concatenate([[True], np.any(np.diff(key, axis=0) != 0, axis=1)])
-    return cand[first], net.nodes[cand[first], :2]
+    return cand, net.nodes[cand, :2], np.cumsum(first) - 1
 
 
 def links(net: Network, model: ClearanceModel, name: str, x: float, y: float,
           spec: NetworkSpec | None = None, climb: bool = True, descend: bool = True,
           z: float = 0.0) -> list[EdgeSpec]:
     """Vertiport links of the point (x, y, z) (m; z = 0 on the ground) named ``name``: to
-    its ``spec.link_nodes`` nearest nodes (by ground distance, within
-    ``spec.link_radius_m``) whose link (a column to the node's altitude, then a level leg)
-    keeps the margin (exact); a climb edge (``pad:NAME`` -> node) and a descent edge (node
-    -> ``pad:NAME``) each. Empty when none keeps it."""
+    the nodes (every altitude) of its ``spec.link_nodes`` nearest ground positions of the
+    network (within ``spec.link_radius_m``) whose link (a column above the point to the
+    node's altitude, then a level leg) keeps the margin (exact); a climb edge (``pad:NAME``
+    -> node) and a descent edge (node -> ``pad:NAME``) each. A drone so changes altitude
+    above its pad, not in a street's transition column. Empty when none keeps it."""
     spec = spec or NetworkSpec()
-    idx, xy = _access(net)
+    idx, xy, group = _access(net)
     if not len(idx):
         return []
     d = np.hypot(xy[:, 0] - x, xy[:, 1] - y)
     near = np.flatnonzero(d <= spec.link_radius_m)
     near = near[np.argsort(d[near], kind="stable")]
+    groups = list(dict.fromkeys(group[near].tolist()))[:max(4 * spec.link_nodes, 12)]
+    chosen = set(groups)  # a few more positions, in case some links are refused
     pts = []
-    for j in near[:max(4 * spec.link_nodes, 12)]:  # a few more, in case some are refused
+    for j in near:
+        if int(group[j]) not in chosen:
+            continue
         n = int(idx[j])
         nx, ny, nz = net.nodes[n]
         p = [(x, y, z)] + ([(x, y, nz)] if abs(nz - z) > 1e-9 else [])
         if math.hypot(nx - x, ny - y) > 1e-9:
             p.append((nx, ny, nz))
-        pts.append((n, np.asarray(p, float)))
+        pts.append((n, int(group[j]), np.asarray(p, float)))
     if not pts:
         return []
-    keep, excess = _certify(model, [p for _, p in pts], 2 * MIN_LINK_WIDTH_M)
+    keep, excess = _certify(model, [p for *_, p in pts], 2 * MIN_LINK_WIDTH_M)
     out: list[EdgeSpec] = []
     pad = f"pad:{name}"
-    made = 0
-    for (n, p), ok, e in zip(pts, keep, excess, strict=True):
-        if not ok or made >= spec.link_nodes or len(p) < 2:
+    made: set[int] = set()
+    for (n, g, p), ok, e in zip(pts, keep, excess, strict=True):
+        if not ok or len(p) < 2 or (g not in made and len(made) >= spec.link_nodes):
             continue
-        made += 1
+        made.add(g)
         nid = net.node_ids[n]
         w = float(min(2.0 * e, spec.max_width_m))
         if climb:
@@ -542,7 +556,7 @@ def links(net: Network, model: ClearanceModel, name: str, x: float, y: float,
     return out
 
 
-def _access(net: Network) -> tuple[np.ndarray, np.ndarray]:
+def _access(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from ..derived import derived
 
     return derived(net, "network.access", None, lambda: access_nodes(net))
