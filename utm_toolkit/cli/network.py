@@ -11,6 +11,7 @@ from typing import Any
 from ..errors import InputError
 from ..io.inputs import check_number, shown
 from ..io.limits import MAX_MARGIN_M, MAX_SEED, MAX_SIZE_M, MAX_VERTIPORTS
+from ..io.outputs import jsonable
 from ._common import WORLD_HELP, add_source_arguments, check_arg, source_options
 
 SRC_HELP = WORLD_HELP.replace(" (default: the paper's maps)", "")
@@ -114,9 +115,7 @@ def _build(args: argparse.Namespace) -> int:
     path = write_network(args.out, net, world.georef)
     summary = dict(net.summary(), file=str(path), total_s=total_s)
     if args.json:
-        from ..traffic.core import _jsonable
-
-        print(json.dumps(_jsonable(summary), allow_nan=False))
+        print(json.dumps(jsonable(summary), allow_nan=False))
     else:
         print(format_summary(summary))
         print(f"wrote      {path} in {total_s:.2f} s (network {summary['build_s']:.2f} s)")
@@ -153,9 +152,7 @@ def _info(args: argparse.Namespace) -> int:
     summary = dict(net.summary(), file=str(args.file),
                    checked_against=None if world is None else str(world.source))
     if args.json:
-        from ..traffic.core import _jsonable
-
-        print(json.dumps(_jsonable(summary), allow_nan=False))
+        print(json.dumps(jsonable(summary), allow_nan=False))
     else:
         print(format_summary(summary))
     return 0

@@ -72,6 +72,11 @@ MAX_FIELD_CHARS = 256
 MAX_DURATION_S = 1e7
 
 # ---------------------------------------------------------------------------- constraints
+#: Largest air-route network file (bytes) and most edges one may hold.
+MAX_NETWORK_BYTES = 1 << 30
+MAX_NETWORK_EDGES = MAX_GEODATA_FEATURES
+#: Most vertices of one network edge's polyline.
+MAX_EDGE_POINTS = 100_000
 #: Most constraints (UAS zones, constraint references) one constraints file may hold.
 MAX_CONSTRAINTS = 10_000
 #: Most volumes of all the constraints of one file together.

@@ -9,6 +9,7 @@ See ``README.md`` beside this file.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import secrets
 import shutil
@@ -17,6 +18,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
+
+import numpy as np
 
 from ..errors import OutputError
 from .inputs import _kind_of_mode, shown
@@ -211,3 +214,17 @@ def remove_temp_files(folder: str | os.PathLike[str]) -> int:
                     os.unlink(e.path)
                     n += 1
     return n
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers, tuples as lists, keys as strings and
+    non-finite floats as None: what ``json.dumps(..., allow_nan=False)`` writes."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.inputs import read_text
-from ..io.outputs import atomic_open, atomic_write, check_output_dir
+from ..io.outputs import atomic_open, atomic_write, check_output_dir, jsonable
 from .corridor import Corridor, build_corridor
 from .demand import Demand, FlightRequest, read_demand
 from .profile import LINEARISATION_M, Speeds, TimedPlan
@@ -434,16 +434,7 @@ def read_trajectories_csv(path: str | Path) -> Trajectories:
                                    for fid, v in groups.items()})
 
 
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float | np.floating):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
+_jsonable = jsonable  # the name other modules import
 
 
 def _stats(values: Sequence[float]) -> dict[str, float | None]:

@@ -12,6 +12,7 @@ The count of ways and nodes is bounded before anything is built.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -91,16 +92,16 @@ def _read(data: bytes, fmt: str, types: frozenset[str], src: str) -> list[Street
     proc = (osmium.FileProcessor(osmium.io.FileBuffer(data, fmt),
                                  osmium.osm.NODE | osmium.osm.WAY)
             .with_locations().with_filter(osmium.filter.KeyFilter("highway")))
-    o: object
-    for o in proc:
-        if not o.is_way():  # type: ignore[attr-defined]
+    for item in proc:
+        o: Any = item  # pyosmium's object union: only ways get past the next line
+        if not o.is_way():
             continue
-        tags = {t.k: t.v for t in o.tags}  # type: ignore[attr-defined]
+        tags = {t.k: t.v for t in o.tags}
         hw = str(tags.get("highway", "")).strip().lower()
         if hw not in types or str(tags.get("area", "")).lower() == "yes" or underground(tags):
             continue
         ids, lon, lat, ok = [], [], [], []
-        for nd in o.nodes:  # type: ignore[attr-defined]
+        for nd in o.nodes:
             loc = nd.location
             valid = loc.valid()
             ids.append(nd.ref)
@@ -112,7 +113,7 @@ def _read(data: bytes, fmt: str, types: frozenset[str], src: str) -> list[Street
             raise ResourceError(f"{src}: more than {MAX_STREET_NODES} street nodes; cut the "
                                 "extract to the area first (osmium extract --bbox)")
         good = np.asarray(ok, bool)
-        ref = f"way/{o.id}"  # type: ignore[attr-defined]
+        ref = f"way/{o.id}"
         # a way clipped by the extract: each run of located nodes is a street of its own
         edges = np.flatnonzero(np.diff(np.concatenate([[0], good.astype(np.int8), [0]])))
         for a, b in zip(edges[::2], edges[1::2], strict=True):

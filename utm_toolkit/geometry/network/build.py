@@ -378,14 +378,14 @@ def build_network(world: World, model: ClearanceModel, spec: NetworkSpec | None 
     keep, excess = _certify(model, cand.pts, spec.min_width_m)
     for i in np.flatnonzero(keep):
         for nid in (cand.src[i], cand.dst[i]):
-            base, _, z = nid.rpartition("@")
-            used.setdefault(base, set()).add(float(z))
+            base, _, zs = nid.rpartition("@")
+            used.setdefault(base, set()).add(float(zs))
     n_cruise = len(cand.ids)
     # transition columns: at each node, between consecutive levels it needs
     lv = np.asarray(layers.levels)
     for base in sorted(used):
-        zs = used[base]
-        col = lv[(lv >= min(zs) - 1e-9) & (lv <= max(zs) + 1e-9)]
+        alts = used[base]
+        col = lv[(lv >= min(alts) - 1e-9) & (lv <= max(alts) + 1e-9)]
         x, y = tracks.xy[base]
         for z0, z1 in zip(col[:-1], col[1:], strict=True):
             for tag, (za, zb) in (("u", (z0, z1)), ("d", (z1, z0))):
@@ -449,7 +449,8 @@ def _network(cand: _Cand, keep: np.ndarray, excess: np.ndarray, spec: NetworkSpe
     node_ids: list[str] = []
     index: dict[str, int] = {}
     pos: list[np.ndarray] = []
-    src, dst = [], []
+    src: list[int] = []
+    dst: list[int] = []
     for i in idx:
         for nid, p, out in ((cand.src[i], cand.pts[i][0], src),
                             (cand.dst[i], cand.pts[i][-1], dst)):
@@ -465,7 +466,8 @@ def _network(cand: _Cand, keep: np.ndarray, excess: np.ndarray, spec: NetworkSpe
     cap[kinds == TRANSITION] = 1
     width = np.minimum(2.0 * excess[idx], spec.max_width_m)
     return Network(tuple(node_ids), np.asarray(pos, float).reshape(-1, 3),
-                   tuple(cand.ids[i] for i in idx), src, dst, kinds, cap, width, geoms, {})
+                   tuple(cand.ids[i] for i in idx), np.asarray(src, np.int64),
+                   np.asarray(dst, np.int64), kinds, cap, width, geoms, {})
 
 
 def prune(net: Network) -> tuple[Network, int]:
@@ -532,10 +534,10 @@ def links(net: Network, model: ClearanceModel, name: str, x: float, y: float,
             continue
         n = int(idx[j])
         nx, ny, nz = net.nodes[n]
-        p = [(x, y, z)] + ([(x, y, nz)] if abs(nz - z) > 1e-9 else [])
+        col = [(x, y, z)] + ([(x, y, float(nz))] if abs(nz - z) > 1e-9 else [])
         if math.hypot(nx - x, ny - y) > 1e-9:
-            p.append((nx, ny, nz))
-        pts.append((n, int(group[j]), np.asarray(p, float)))
+            col.append((float(nx), float(ny), float(nz)))
+        pts.append((n, int(group[j]), np.asarray(col, float)))
     if not pts:
         return []
     keep, excess = _certify(model, [p for *_, p in pts], 2 * MIN_LINK_WIDTH_M)

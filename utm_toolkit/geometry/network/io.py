@@ -28,17 +28,18 @@ import numpy as np
 
 from ...errors import InputError
 from ...io.inputs import load_json, shown
-from ...io.limits import MAX_COORD_M, MAX_GEODATA_FEATURES
-from ...io.outputs import atomic_write, check_output_file
+from ...io.limits import (
+    MAX_COORD_M,
+    MAX_EDGE_POINTS,
+    MAX_NETWORK_BYTES,
+    MAX_NETWORK_EDGES,
+)
+from ...io.outputs import atomic_write, check_output_file, jsonable
 from .model import GROUND_M, KINDS, Network
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..world import World
 
-#: Size cap of a network file (bytes).
-MAX_NETWORK_BYTES = 1 << 30
-#: Most vertices of one edge's polyline.
-MAX_EDGE_POINTS = 100_000
 #: Two edges naming one node must put it within this distance (m).
 NODE_TOL_M = 1e-3
 
@@ -73,7 +74,7 @@ def network_geojson(net: Network, georef: Any = None) -> dict[str, Any]:
     meta = dict(net.meta)
     if georef is not None:
         meta["georef"] = georef.to_json()
-    doc["network"] = _jsonable(meta)
+    doc["network"] = jsonable(meta)
     doc["features"] = feats
     return doc
 
@@ -106,8 +107,8 @@ def read_network(path: str | os.PathLike[str], world: World | None = None) -> Ne
     feats = doc.get("features")
     if not isinstance(feats, list) or not feats:
         raise fail("'features' must be a non-empty list of edges")
-    if len(feats) > MAX_GEODATA_FEATURES:
-        raise fail(f"{len(feats)} edges; at most {MAX_GEODATA_FEATURES}")
+    if len(feats) > MAX_NETWORK_EDGES:
+        raise fail(f"{len(feats)} edges; at most {MAX_NETWORK_EDGES}")
     frame = doc.get("frame", "wgs84")
     if frame not in ("world", "wgs84"):
         raise fail(f"frame {shown(frame)}: expected 'world' (or none: WGS84)")
@@ -150,7 +151,8 @@ def read_network(path: str | os.PathLike[str], world: World | None = None) -> Ne
     node_ids: list[str] = []
     index: dict[str, int] = {}
     pos: list[np.ndarray] = []
-    src, dst = [], []
+    src: list[int] = []
+    dst: list[int] = []
     for e, g in enumerate(geoms):
         for nid, q, out, end in ((src_ids[e], g[0], src, "starts"),
                                  (dst_ids[e], g[-1], dst, "ends")):
@@ -162,8 +164,9 @@ def read_network(path: str | os.PathLike[str], world: World | None = None) -> Ne
                 raise fail(f"edge {shown(ids[e])} {end} at {_xyz(q)} but its node "
                            f"{shown(nid)} is at {_xyz(pos[index[nid]])}")
             out.append(index[nid])
-    net = Network(tuple(node_ids), np.asarray(pos), tuple(ids), src, dst, kinds, caps, widths,
-                  tuple(geoms), meta)
+    net = Network(tuple(node_ids), np.asarray(pos), tuple(ids), np.asarray(src, np.int64),
+                  np.asarray(dst, np.int64), np.asarray(kinds, np.int8),
+                  np.asarray(caps, np.int64), np.asarray(widths, float), tuple(geoms), meta)
     _check_dangling(net, fail)
     if world is not None:
         check_world(net, world, fail)
@@ -277,14 +280,3 @@ def check_world(net: Network, world: World, fail: Any = None) -> None:
 def _xyz(p: np.ndarray) -> str:
     return "(" + ", ".join(f"{float(v):.3f}" for v in p) + ")"
 
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float | np.floating):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
