@@ -2003,13 +2003,95 @@ def _constraints_cases(b: _Builder) -> None:
                               "95,95,0", "--depart", "0", f"--max-wait={v}"], timeout_s=60.0)
 
 
+def _net_edge(eid: str, a: str, b: str, pts: list[list[float]], kind: str = "cruise",
+              capacity: Any = 1, width: Any = 10.0) -> dict[str, Any]:
+    return {"type": "Feature", "geometry": {"type": "LineString", "coordinates": pts},
+            "properties": {"id": eid, "from": a, "to": b, "kind": kind, "capacity": capacity,
+                           "width_m": width}}
+
+
+def _net_doc(features: list[dict[str, Any]], frame: str | None = "world") -> dict[str, Any]:
+    doc: dict[str, Any] = {"type": "FeatureCollection", "features": features}
+    if frame is not None:
+        doc["frame"] = frame
+    return doc
+
+
+def _network_cases(b: _Builder) -> None:
+    """Issue 24's network files, generator flags and the planner and strategy reading them:
+    a dangling edge, a negative capacity, an edge through a building, a world without
+    streets for --style streets are each one line and exit 2."""
+    lo, hi = [-96.0, -96.0, 55.0], [96.0, -96.0, 55.0]
+    loop = [_net_edge("e1", "A", "B", [lo, hi]), _net_edge("e2", "B", "A", [hi, lo])]
+    low = [[-150.0, -40.0, 1.0], [150.0, -40.0, 1.0]]  # at 1 m across the city's blocks
+    bad: dict[str, Any] = {
+        "dangling": _net_doc([loop[0]]),
+        "capacity_negative": _net_doc([loop[0], _net_edge("e2", "B", "A", [hi, lo],
+                                                          capacity=-2)]),
+        "capacity_zero": _net_doc([loop[0], _net_edge("e2", "B", "A", [hi, lo], capacity=0)]),
+        "capacity_float": _net_doc([loop[0], _net_edge("e2", "B", "A", [hi, lo],
+                                                       capacity=1.5)]),
+        "capacity_string": _net_doc([loop[0], _net_edge("e2", "B", "A", [hi, lo],
+                                                        capacity="3")]),
+        "width_negative": _net_doc([loop[0], _net_edge("e2", "B", "A", [hi, lo], width=-1)]),
+        "kind": _net_doc([loop[0], _net_edge("e2", "B", "A", [hi, lo], kind="tube")]),
+        "same_ends": _net_doc([_net_edge("e1", "A", "A", [lo, hi])]),
+        "repeated_id": _net_doc([loop[0], _net_edge("e1", "B", "A", [hi, lo])]),
+        "node_moved": _net_doc([loop[0], _net_edge("e2", "B", "A", [hi, [-90.0, -96.0,
+                                                                          55.0]])]),
+        "point_2d": _net_doc([_net_edge("e1", "A", "B", [[0, 0], [1, 1]])]),
+        "one_point": _net_doc([_net_edge("e1", "A", "B", [lo])]),
+        "repeated_point": _net_doc([_net_edge("e1", "A", "B", [lo, lo]), loop[1]]),
+        "below_ground": _net_doc([_net_edge("e1", "A", "B", [[0, 0, -5], [9, 0, -5]])]),
+        "huge": _net_doc([_net_edge("e1", "A", "B", [[1e300, 0, 55], [0, 0, 55]])]),
+        "through_building": _net_doc([_net_edge("e1", "A", "B", low),
+                                      _net_edge("e2", "B", "A", low[::-1])]),
+        "outside": _net_doc([_net_edge("e1", "A", "B", [[0, 0, 55], [9e5, 0, 55]]),
+                             _net_edge("e2", "B", "A", [[9e5, 0, 55], [0, 0, 55]])]),
+        "wgs84_no_georef": _net_doc(loop, frame=None),
+        "frame": _net_doc(loop, frame="ecef"),
+        "features_empty": _net_doc([]),
+        "not_collection": {"type": "Feature"},
+        "properties_missing": _net_doc([{"type": "Feature", "geometry": None}]),
+    }
+    files = _json_file_variants(b, "network", _net_doc(loop))
+    files |= {k: b.put(f"network/{k}.geojson", json.dumps(v)) for k, v in bad.items()}
+    for name, p in files.items():
+        exp = (2,) if name in bad else (0, 2)
+        # without a world, nothing says where the buildings and the bounds are
+        alone = (0, 2) if name in ("through_building", "outside") else exp
+        b.add("network", ["network", "info", str(p)], expect=alone, timeout_s=60.0)
+        b.add("network", ["network", "info", str(p), "--world", "city:1"], expect=exp,
+              timeout_s=60.0)
+        if name in ("dangling", "capacity_negative", "through_building", "garbage", "ok"):
+            b.add("network", ["plan", "--world", "city:1", "--planner", "network", "-o",
+                              f"network={p}", "--start", S_OK, "--goal", G_OK],
+                  expect=exp, timeout_s=60.0)
+            b.add("network", ["traffic", "--world", "city:1", "--flights", "4",
+                              "--vertiports", "6", "--strategy", "corridors", "-o",
+                              f"network={p}"], expect=exp, timeout_s=90.0)
+    b.add("network", ["network", "build", "city:1", "--style", "streets", "--out", "n.json"],
+          expect=(2,), timeout_s=60.0)
+    b.add("network", ["network", "build", str(b.sdf_ok), "--style", "streets", "--out",
+                      "n.json"], expect=(2,), timeout_s=60.0)
+    base = ["network", "build", "city:1:400", "--out", "n.json"]
+    for flag in ("--margin", "--headway", "--min-width", "--spacing", "--vertiport-spacing"):
+        for v in NUMS:
+            b.add("network", [*base, f"{flag}={v}"], timeout_s=60.0)
+    for flag in ("--sectors", "--seed", "--vertiports"):
+        for v in INTS:
+            b.add("network", [*base, f"{flag}={v}"], timeout_s=60.0)
+    for v in ["55", "55:115:20", "-1", "1e300", "a,b", "55,55", ""]:
+        b.add("network", [*base, f"--levels={v}"], timeout_s=60.0)
+
+
 GROUPS: tuple[Callable[[_Builder], None], ...] = (
     _map_yaml_cases, _map_file_cases, _levels_cases, _pgm_cases, _npy_cases, _sdf_cases,
     _city_cases, _cli_cases, _routes_cases, _flight_cases, _pairs_cases, _vehicle_cases,
     _regulation_cases, _output_cases, _signal_cases, _geodata_cases, _export_cases,
     _traffic_cases, _study_cases, _study_caps_cases, _compare_folder_cases,
     _study_folder_cases, _engine_cases, _traffic_input_cases, _geodata_meta_cases,
-    _lattice_cache_cases, _constraints_cases,
+    _lattice_cache_cases, _constraints_cases, _network_cases,
 )
 
 
