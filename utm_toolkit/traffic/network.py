@@ -58,16 +58,13 @@ def pad_name(x: float, y: float) -> str:
 def occupancy_forbidden(spans: Sequence[tuple[float, float]], a: float, b: float,
                         capacity: int) -> list[tuple[float, float]]:
     """Departures ``tau`` at which an edge occupied over ``[tau + a, tau + b]`` (s from the
-    departure) would meet ``capacity`` or more of the accepted occupancies ``spans``
-    (absolute s) at once: the open intervals where at least ``capacity`` of the intervals
-    ``(s - b, f - a)`` overlap."""
+    departure) would be over ``capacity`` at some instant, given the accepted occupancies
+    ``spans`` (absolute s): the open intervals ``(p - b, q - a)`` for every stretch
+    ``[p, q)`` during which ``capacity`` or more of ``spans`` hold the edge at once."""
     if len(spans) < capacity:
         return []
-    ev: list[tuple[float, int]] = []
-    for s, f in spans:
-        ev.append((s - b, 1))
-        ev.append((f - a, -1))
-    ev.sort(key=lambda e: (e[0], e[1]))  # an interval ends before another opens there
+    ev = sorted([(s, 1) for s, _ in spans] + [(f, -1) for _, f in spans],
+                key=lambda e: (e[0], e[1]))  # an interval ends before another opens there
     out: list[tuple[float, float]] = []
     n = 0
     start = 0.0
@@ -77,7 +74,7 @@ def occupancy_forbidden(spans: Sequence[tuple[float, float]], a: float, b: float
         if before < capacity <= n:
             start = t
         elif n < capacity <= before and t > start:
-            out.append((start, t))
+            out.append((start - b, t - a))
     return out
 
 
