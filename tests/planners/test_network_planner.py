@@ -15,9 +15,9 @@ from utm_toolkit.geometry.loaders import load_world
 from utm_toolkit.geometry.network import NetworkSpec, build_network, links, write_network
 from utm_toolkit.geometry.network.model import VERTIPORT
 from utm_toolkit.planners.base import Problem
-from utm_toolkit.planners.run import plan
 from utm_toolkit.planners.network import GOAL, START
 from utm_toolkit.planners.registry import available
+from utm_toolkit.planners.run import plan
 
 
 @pytest.fixture(scope="module")
