@@ -45,6 +45,9 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="port for the live server (default: a free one)")
     p.add_argument("--max-faces", type=int, default=None, metavar="N",
                    help="triangle budget of the buildings before they become boxes")
+    p.add_argument("--network", metavar="FILE",
+                   help="an air-route network file (`utm network build`): its edges drawn, "
+                        "cruise layers coloured (WGS84 files need --world)")
     p.add_argument("--constraints", metavar="FILE",
                    help="draw the airspace constraints of FILE (ED-269, F3548, GeoJSON, "
                    "utm-constraints/1): prohibited red, authorisation orange, conditional "
@@ -60,8 +63,9 @@ def _view(args: argparse.Namespace) -> int:
     from ..geometry.loaders import load_source, load_world
 
     if args.world is None and args.grid is None and not args.routes and args.flight is None \
-            and args.constraints is None:
-        raise InputError("utm view needs --world, --grid, --routes, --flight or --constraints")
+            and args.constraints is None and args.network is None:
+        raise InputError("utm view needs --world, --grid, --routes, --flight, --constraints "
+                         "or --network")
     # Outputs and numbers before the scene is built.
     for flag in ("html", "png"):
         if getattr(args, flag) is not None:
@@ -97,6 +101,10 @@ def _view(args: argparse.Namespace) -> int:
         kw["max_faces"] = args.max_faces
     if cs is not None:
         kw.update(constraints=cs, constraints_at=at)
+    if args.network is not None:
+        from ..geometry.network import read_network
+
+        kw["network"] = read_network(args.network, world)
     viz.show(world=world, grid=grid, routes=routes, flight=flight, margin_m=args.margin,
              html=args.html, png=args.png, serve=args.serve, port=args.port, block=True, **kw)
     return 0

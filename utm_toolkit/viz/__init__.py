@@ -38,7 +38,7 @@ __all__ = [
 #: Servers started by :func:`show` with ``block=False``, stopped by :func:`stop_servers`.
 _SERVERS: list[ViewerServer] = []
 
-_PNG_KEYS = ("regulation", "start", "goal", "color_by", "max_faces")
+_PNG_KEYS = ("regulation", "start", "goal", "color_by", "max_faces", "network")
 
 
 def show(

@@ -54,11 +54,13 @@ def save_png(
     max_faces: int = MAX_FACES,
     dpi: int = 120,
     title: str | None = None,
+    network: Any = None,
 ) -> Path:
     """Write a PNG with the top-down and the side-on (from the south) view of the scene.
 
     Parameters are those of :func:`~utm_toolkit.viz.scene.build_scene`; ``dpi`` sets the
-    resolution. Returns the absolute path written.
+    resolution; ``network`` (a :class:`~utm_toolkit.geometry.network.Network`) draws its
+    cruise edges coloured by layer. Returns the absolute path written.
 
     Raises
     ------
@@ -140,6 +142,8 @@ def save_png(
     for h in levels:
         ax_side.axhline(h, color="0.6", lw=0.6, ls=":", zorder=1)
 
+    if network is not None:
+        _draw_network(ax_top, ax_side, network)
     k = 0
     for r in results:
         if not r.solved or len(r.waypoints) < 2:
@@ -180,3 +184,23 @@ def save_png(
     with atomic_path(out, "PNG file") as tmp:
         fig.savefig(tmp, dpi=dpi, format="png")
     return out.resolve()
+
+
+def _draw_network(ax_top: Any, ax_side: Any, net: Any) -> None:
+    """The cruise edges of an air-route network, one colour per cruise layer, and its
+    vertiport links, thin."""
+    from matplotlib import colormaps
+    from matplotlib.collections import LineCollection
+
+    from .scene import network_segments
+
+    layers = network_segments(net)
+    cmap = colormaps["plasma"]
+    for i, (label, kind, segs) in enumerate(layers):
+        c = cmap(0.1 + 0.75 * i / max(len(layers) - 1, 1)) if kind == "cruise" else (
+            (0.4, 0.4, 0.4, 1.0))
+        lw = 0.9 if kind == "cruise" else 0.4
+        ax_top.add_collection(LineCollection(list(segs[:, :, :2]), colors=[c], linewidths=lw,
+                                             zorder=4, label=label))
+        ax_side.add_collection(LineCollection(list(segs[:, :, [0, 2]]), colors=[c], linewidths=lw,
+                                              zorder=4))

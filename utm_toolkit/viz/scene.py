@@ -312,6 +312,16 @@ class _Builder:
         self._send(SetObject(obj, path=self._path(path)))
         self.paths.append(path)
 
+    def segments(self, path: str, segs: np.ndarray, rgb: Sequence[float]) -> None:
+        """Line segments ``segs`` (n, 2, 3) m as one object."""
+        import meshcat.geometry as g
+        from meshcat.commands import SetObject
+
+        pts = np.asarray(segs, dtype=np.float32).reshape(-1, 3).T
+        obj = g.LineSegments(g.PointsGeometry(pts), g.LineBasicMaterial(color=_hex(rgb)))
+        self._send(SetObject(obj, path=self._path(path)))
+        self.paths.append(path)
+
     def sphere(self, path: str, center: Sequence[float], radius: float, rgb: RGB) -> None:
         import meshcat.geometry as g
         from meshcat.commands import SetObject, SetTransform
@@ -409,6 +419,7 @@ def build_scene(
     max_grid_boxes: int = MAX_GRID_BOXES,
     constraints: Any = None,
     constraints_at: float | None = None,
+    network: Any = None,
 ) -> Scene:
     """Build the meshcat scene (see the module docstring for the tree).
 
@@ -446,6 +457,10 @@ def build_scene(
         as semi-transparent prisms and cylinders (:mod:`.constraints`).
     constraints_at
         Draw only the constraints active at this time (s from their epoch).
+    network
+        An air-route :class:`~utm_toolkit.geometry.network.Network`: its edges drawn as
+        lines, one object per cruise layer (``/network/cruise_<z>m``), the transition
+        columns and the vertiport links (``/network/transition``, ``/network/vertiport``).
 
     Raises
     ------
@@ -492,6 +507,8 @@ def build_scene(
     if grid is not None:
         _add_grid(b, grid, max_grid_boxes, notes)
 
+    if network is not None:
+        _add_network(b, network)
     route_colors = _add_routes(b, results, size, notes)
     first = next((r for r in results if r.solved and len(r.waypoints)), None)
     if start is None and first is not None:
@@ -658,6 +675,36 @@ def _add_grid(b: _Builder, grid: OccupancyGrid, max_boxes: int, notes: list[str]
         hi[:, 2] += thick / 2
         v, f = _boxes_mesh(lo, hi)
         b.mesh(f"/grid/{i}_{h:g}m", v, f, GRID_COLOR, opacity=0.55)
+
+
+def network_segments(net: Any) -> list[tuple[str, str, np.ndarray]]:
+    """The edges of a network as ``(label, kind, segments (n, 2, 3) m)``: one entry per
+    cruise layer (lowest first), then the transition and the vertiport edges."""
+    from ..geometry.network.model import CRUISE, KINDS
+
+    out = []
+    for k, name in enumerate(KINDS):
+        idx = np.flatnonzero(net.kinds == k)
+        if not len(idx):
+            continue
+        zs = net.nodes[net.src[idx], 2] if k == CRUISE else np.zeros(len(idx))
+        for z in np.unique(zs):
+            segs = np.concatenate([np.stack([net.geometry[e][:-1], net.geometry[e][1:]], 1)
+                                   for e in idx[zs == z]])
+            out.append((f"cruise {z:g} m" if k == CRUISE else name, name, segs))
+    return out
+
+
+def _add_network(b: _Builder, net: Any) -> None:
+    from matplotlib import colormaps
+
+    layers = network_segments(net)
+    cmap = colormaps["plasma"]
+    for i, (label, kind, segs) in enumerate(layers):
+        rgb = tuple(cmap(0.1 + 0.75 * i / max(len(layers) - 1, 1))[:3]) if kind == "cruise" \
+            else (0.45, 0.45, 0.45)
+        name = label.replace(" ", "_") if kind == "cruise" else kind
+        b.segments(f"/network/{name}", segs, rgb)
 
 
 def _add_routes(b: _Builder, results: Sequence[PlanResult], size: float,
