@@ -37,12 +37,14 @@ TRAFFIC_METRICS = (
     "ground_delay_mean_s", "hover_mean_s", "flights_with_hover", "extra_distance_mean_m",
     "extra_distance_max_m", "throughput_per_h", "unmanaged_conflict_pairs",
     "unmanaged_los_events", "intent_conflict_pairs", "planning_time_s",
-    "planning_time_per_flight_ms", "total_time_s",
+    "planning_time_per_flight_ms", "total_time_s", "network_peak_load_max",
+    "network_edges_over_capacity",
 )
 #: Of those, the integer counts (the others are floats, null when the metric is undefined).
 TRAFFIC_COUNTS = ("flights_requested", "flights_accepted", "flights_rejected",
                   "conflict_pairs", "los_events", "flights_with_hover",
-                  "unmanaged_conflict_pairs", "unmanaged_los_events", "intent_conflict_pairs")
+                  "unmanaged_conflict_pairs", "unmanaged_los_events", "intent_conflict_pairs",
+                  "network_edges_over_capacity")
 #: The shape of a traffic run's row (a task's journal line holds it), checked before any
 #: field is read back.
 TRAFFIC_ROW = Obj(
