@@ -22,11 +22,15 @@ at which
 - no edge is flown while a restricting constraint (``-o constraints=FILE``: prohibited, or
   requiring an authorisation) whose volume, grown by the margin, touches it is active.
 
-The route with the earliest arrival wins; a flight whose arrival delay over its free-route
-optimum (the solo route of the other strategies) would exceed the maximum delay is
-rejected, never forced. Trajectories follow the edges' centrelines, so they stay within the
-edges' widths. ``metrics`` (merged into the traffic metrics) hold the per-edge peak
-occupancy against capacity and how far any trajectory strays from its edges.
+The route with the earliest arrival wins; a flight whose arrival delay would exceed the
+maximum delay is rejected, never forced. The delay is counted over the flight's shortest
+network route flown on time (``delay_over=network``, the structure's own schedule) or over
+its free-route optimum, the solo route of the other strategies (``delay_over=free``: the
+network's detour then uses up the delay too). Either way ``delay_s`` and ``extra_m`` of the
+outcomes are against the free-route optimum. Trajectories follow the edges' centrelines,
+so they stay within the edges' widths. ``metrics`` (merged into the traffic metrics) hold
+the per-edge peak occupancy against capacity and how far any trajectory strays from its
+edges.
 """
 
 from __future__ import annotations
@@ -117,6 +121,10 @@ class CorridorsStrategy(BaseStrategy):
                        min=1, max=20),
         StrategyOption("link_nodes", int, 8, "network positions each vertiport is linked to", min=1,
                        max=50),
+        StrategyOption("delay_over", str, "network",
+                       "what the maximum delay is counted over: the flight's shortest network "
+                       "route flown on time (network), or its free-route optimum (free: the "
+                       "network's detour counts as delay)", choices=("network", "free")),
         StrategyOption("constraints", str, "",
                        "an airspace constraints file: restricting volumes close the edges "
                        "they touch while active"),
@@ -207,14 +215,18 @@ class CorridorsStrategy(BaseStrategy):
                                       solo, t0))
                 continue
             req_t = req.requested_departure_s
+            ref0: float | None = None  # the shortest network route's duration on time
+            if self.config["delay_over"] == "network":
+                ref0 = _duration(net, cands[0], ctx.speeds)
             best: tuple[float, Any, list[int], list[tuple[float, float]], np.ndarray] | None \
                 = None
             for edges in cands:
                 legs = legs_of(route_points(net, edges), ctx.speeds)
                 starts = np.concatenate([[0.0], np.cumsum([g.duration for g in legs])[:-1]])
                 plan0 = TimedPlan(tuple(legs), tuple(float(s) for s in starts))
-                # the latest departure that keeps the arrival delay over the free optimum
-                hi = req_t + ctx.max_delay_s + solo[0] - plan0.arrival_s
+                # the latest departure that keeps the arrival delay within the maximum
+                hi = req_t + ctx.max_delay_s + (ref0 if ref0 is not None else solo[0]) \
+                    - plan0.arrival_s
                 if hi < req_t:
                     continue
                 occ = _edge_times(net, edges, legs, starts)
@@ -235,8 +247,9 @@ class CorridorsStrategy(BaseStrategy):
                         break
                     bad.append((tau, tau + RETRY_S))
             if best is None:
+                over = "network route" if ref0 is not None else "free route"
                 out.append(ctx.reject(req, "no departure within the maximum delay of "
-                                      f"{ctx.max_delay_s:g} s over the free route keeps the "
+                                      f"{ctx.max_delay_s:g} s over the {over} keeps the "
                                       "separation and the edges' capacity on the network",
                                       solo, t0))
                 continue
@@ -290,6 +303,14 @@ class CorridorsStrategy(BaseStrategy):
             "network_route_edges_mean": (float(np.mean([len(r) for r in routes_of.values()]))
                                          if routes_of else None),
         }
+
+
+def _duration(net: Network, edges: list[int], speeds: Any) -> float:
+    """How long (s) the follower flies the route of ``edges`` without waiting."""
+    from ..geometry.network.route import route_points
+    from .profile import legs_of
+
+    return float(sum(leg.duration for leg in legs_of(route_points(net, edges), speeds)))
 
 
 def _edge_times(net: Network, edges: list[int], legs: Sequence[Any],
