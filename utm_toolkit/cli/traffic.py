@@ -49,7 +49,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--write-demand", metavar="CSV", help="also write the demand used here")
     s = p.add_argument_group("strategy")
     s.add_argument("--strategy", default="deconflict",
-                   help="none, layers, deconflict or a plugin (see --list-strategies)")
+                   help="none, layers, deconflict, corridors or a plugin (see "
+                        "--list-strategies)")
     s.add_argument("--option", "-o", action="append", default=[], metavar="KEY=VALUE",
                    help="strategy option (repeatable), e.g. -o hover=false")
     s.add_argument("--list-strategies", action="store_true",
