@@ -17,13 +17,13 @@ import numpy as np
 
 from .build import STYLES, Layers, NetworkSpec, build_network, link_pads, links, prune
 from .io import NetworkFileError, check_world, network_geojson, read_network, write_network
-from .model import KINDS, Closures, EdgeSpec, Network, edges_touching
+from .model import KINDS, EdgeSpec, Network, edges_touching
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..clearance import ClearanceModel
     from ..world import World
 
-__all__ = ["KINDS", "STYLES", "Closures", "EdgeSpec", "Layers", "Network", "NetworkFileError",
+__all__ = ["KINDS", "STYLES", "EdgeSpec", "Layers", "Network", "NetworkFileError",
            "NetworkSpec", "Resolved", "build_network", "check_world", "edges_touching",
            "link_pads", "links", "network_for", "network_geojson", "prune", "read_network",
            "write_network"]

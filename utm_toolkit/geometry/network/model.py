@@ -15,15 +15,13 @@ Every edge keeps its clearance model's margin by exact clearance when it is buil
 once. Nodes have ids (``from``/``to`` of the edges) and positions; a node on the ground is a
 pad. The file format is a GeoJSON FeatureCollection of LineString edges (:mod:`.io`).
 
-:class:`Closures` are the hook through which a prohibited volume closes the edges it
-touches while it is active: windows of time per edge id, which the ``corridors`` strategy
-keeps out of every flight's route; the ``network`` planner takes a set of closed edge ids.
+:func:`edges_touching` says which edges a volume (a prism) closes; the ``corridors``
+strategy closes the edges that a restricting constraint touches while it is active.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -258,50 +256,6 @@ class EdgeSpec:
     points: np.ndarray
     capacity: int
     width_m: float
-
-
-@dataclass(frozen=True)
-class Closures:
-    """Windows of time (s) during which edges are closed, by edge id: the hook through
-    which a prohibited volume closes the edges it touches while it is active.
-
-    ``windows[edge_id]`` is a tuple of ``(t_start, t_end)``; ``t_end`` may be ``inf``.
-    """
-
-    windows: Mapping[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        clean: dict[str, tuple[tuple[float, float], ...]] = {}
-        for k, ws in self.windows.items():
-            out = []
-            for a, b in ws:
-                a, b = float(a), float(b)
-                if math.isnan(a) or math.isnan(b) or b < a:
-                    raise InputError(f"closure of edge {k!r}: window ({a!r}, {b!r}) must have "
-                                     "start <= end (s)")
-                out.append((a, b))
-            clean[str(k)] = tuple(sorted(out))
-        object.__setattr__(self, "windows", clean)
-
-    @staticmethod
-    def of(edges: Iterable[str], t_start: float = -math.inf, t_end: float = math.inf
-           ) -> Closures:
-        """The ``edges`` closed over one window (default: always)."""
-        return Closures({str(e): ((t_start, t_end),) for e in edges})
-
-    def closed(self, edge_id: str, t0: float, t1: float) -> bool:
-        """Whether edge ``edge_id`` is closed at some instant of ``[t0, t1]``."""
-        return any(a <= t1 and t0 <= b for a, b in self.windows.get(edge_id, ()))
-
-    def at(self, t0: float, t1: float | None = None) -> frozenset[str]:
-        """The edges closed at some instant of ``[t0, t1]`` (``t1`` default ``t0``)."""
-        t1 = t0 if t1 is None else t1
-        return frozenset(e for e in self.windows if self.closed(e, t0, t1))
-
-    def blocked(self, edge_id: str, enter: float, leave: float) -> list[tuple[float, float]]:
-        """The departures ``tau`` at which a flight on the edge over ``[tau + enter, tau +
-        leave]`` (s from its departure) would meet a closure: open intervals."""
-        return [(a - leave, b - enter) for a, b in self.windows.get(edge_id, ())]
 
 
 def edges_touching(network: Network, outline_xy: np.ndarray | Sequence[Sequence[float]],
