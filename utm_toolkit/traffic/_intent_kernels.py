@@ -20,6 +20,9 @@ from ._sep_kernels import index_query
 #: levels are exactly ``2 b_v`` apart when ``V`` is their spacing.
 Z_TOL = 1e-6
 
+#: At most this many consecutive pieces of a move share one index query.
+GROUP = 16
+
 
 @njit(cache=True, inline="always")
 def _pt_seg2(px, py, ax, ay, bx, by):
@@ -153,7 +156,11 @@ def bad_departures(Q, tau_lo, tau_hi, S, head, nxt, ent, cell, zcell, tcell, mas
     """Departures ``tau`` in ``[tau_lo, tau_hi]`` at which a move's pieces ``Q`` (times
     relative to the departure) conflict with stored pieces: a piece pair that overlaps in
     space does for ``tau`` in ``(S.T0 - Q.T1, S.T1 - Q.T0)``. Sorted, merged closed
-    intervals (n, 2), each grown by ``pad`` s; and the next free run id."""
+    intervals (n, 2), each grown by ``pad`` s; and the next free run id.
+
+    Consecutive pieces within about a bucket of each other ask the index once, with the
+    box around all of them: a stored piece conflicting with one of them lies in a bucket
+    of that box, so the intervals are the ones a query per piece finds."""
     buf = np.empty(1024, np.int64)
     lo = np.empty(4)
     hi = np.empty(4)
@@ -161,27 +168,48 @@ def bad_departures(Q, tau_lo, tau_hi, S, head, nxt, ent, cell, zcell, tcell, mas
     out_hi = np.empty(64)
     m = 0
     reach2 = 4.0 * R * R
-    for k in range(Q.shape[0]):
-        _box(Q, k, R, bv, tau_lo + Q[k, 6] - pad, tau_hi + Q[k, 7] + pad, lo, hi)
+    n = Q.shape[0]
+    g0 = 0
+    while g0 < n:
+        _box(Q, g0, R, bv, tau_lo + Q[g0, 6] - pad, tau_hi + Q[g0, 7] + pad, lo, hi)
+        g1 = g0 + 1
+        while g1 < n and g1 - g0 < GROUP:
+            x0 = min(lo[0], min(Q[g1, 0], Q[g1, 2]) - R)
+            x1 = max(hi[0], max(Q[g1, 0], Q[g1, 2]) + R)
+            y0 = min(lo[1], min(Q[g1, 1], Q[g1, 3]) - R)
+            y1 = max(hi[1], max(Q[g1, 1], Q[g1, 3]) + R)
+            if x1 - x0 > 2.0 * cell or y1 - y0 > 2.0 * cell:
+                break
+            lo[0] = x0
+            hi[0] = x1
+            lo[1] = y0
+            hi[1] = y1
+            lo[2] = min(lo[2], _zlo(Q[g1, 4], bv))
+            hi[2] = max(hi[2], Q[g1, 5] + bv)
+            lo[3] = min(lo[3], tau_lo + Q[g1, 6] - pad)
+            hi[3] = max(hi[3], tau_hi + Q[g1, 7] + pad)
+            g1 += 1
         c, buf, run = _query(head, nxt, ent, lo, hi, cell, zcell, tcell, mask, stamp, run, buf)
         for q in range(c):
             j = buf[q]
-            a = S[j, 6] - Q[k, 7] - pad
-            b = S[j, 7] - Q[k, 6] + pad
-            if b < tau_lo or a > tau_hi:
-                continue
-            if not _space_conflict(Q, k, S, j, reach2, bv):
-                continue
-            if m >= out_lo.shape[0]:
-                a2 = np.empty(2 * m)
-                b2 = np.empty(2 * m)
-                a2[:m] = out_lo[:m]
-                b2[:m] = out_hi[:m]
-                out_lo = a2
-                out_hi = b2
-            out_lo[m] = a
-            out_hi[m] = b
-            m += 1
+            for k in range(g0, g1):
+                a = S[j, 6] - Q[k, 7] - pad
+                b = S[j, 7] - Q[k, 6] + pad
+                if b < tau_lo or a > tau_hi:
+                    continue
+                if not _space_conflict(Q, k, S, j, reach2, bv):
+                    continue
+                if m >= out_lo.shape[0]:
+                    a2 = np.empty(2 * m)
+                    b2 = np.empty(2 * m)
+                    a2[:m] = out_lo[:m]
+                    b2[:m] = out_hi[:m]
+                    out_lo = a2
+                    out_hi = b2
+                out_lo[m] = a
+                out_hi[m] = b
+                m += 1
+        g0 = g1
     return _merge(out_lo, out_hi, m), run
 
 
