@@ -136,8 +136,8 @@ def build_database(logs: Sequence[Path], db_path: Path) -> Path:
     """
     cmd = find_benchmark_statistics()
     if cmd is None:
-        raise UTMError("ompl_benchmark_statistics not found; install OMPL's Python package "
-                       "(pip install 'utm-toolkit[ompl]') to build the benchmark database")
+        raise UTMError("ompl_benchmark_statistics not found; OMPL's Python package (a "
+                       "dependency: pip install 'ompl>=2.0') provides it")
     # Absolute paths: a name starting with '-' must not read as an option of the tool. The
     # database is built under a temporary name and renamed, like every other file.
     with atomic_path(db_path, "benchmark database") as tmp:

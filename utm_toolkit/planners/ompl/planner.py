@@ -68,7 +68,7 @@ _NO_PLANNER_DATA = frozenset({"BITstar"})
 #: upstream bug): solved in a forked child, a crash is a failed run.
 _CRASH_PRONE = frozenset({"AORRTC"})
 
-INSTALL_HINT = "install it with `pip install ompl` (or `pip install utm-toolkit[ompl]`)"
+INSTALL_HINT = "it is a dependency of utm-toolkit: reinstall it (`pip install 'ompl>=2.0'`)"
 
 #: Per-solve counters copied into each entry of ``info['levels']``.
 _LEVEL_INFO = ("validity_checks", "motion_checks", "solve_ms", "simplify_ms",
