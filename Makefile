@@ -1,13 +1,14 @@
 # utm-toolkit: `make demo` and `make test` do everything, creating .venv on first use.
 # Developer loop: `make test-fast` (no slow or browser tests) while working, `make lint`
-# (ruff + mypy), then `make test` (everything) before pushing; .ci/run does lint + test.
+# (ruff + mypy), then `make test` (everything) before pushing; `make docs` builds the
+# documentation. .ci/run does lint, test, docs and the release check.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PLUGINS := $(wildcard plugins/*/pyproject.toml)
 
-.PHONY: install demo test test-fast corpus bench lint lock system-deps clean
+.PHONY: install demo test test-fast corpus bench lint lock system-deps docs release-check clean
 
 # Every version comes from constraints.txt (`make lock` regenerates it), so a fresh clone
 # installs what was tested.
@@ -41,8 +42,22 @@ corpus: install
 bench: install
 	$(BIN)/python -m benchmarks
 
+# The documentation: every tutorial's code run (its figures and screenshots made), the
+# docstring examples run as doctests, then the API reference and the pages built by Sphinx
+# with warnings as errors (and a public name without a docstring is one). Open
+# docs/_build/html/index.html.
+docs: install
+	$(BIN)/python docs/run_tutorials.py
+	$(BIN)/python -m pytest -q -p no:cacheprovider --doctest-modules utm_toolkit
+	$(BIN)/python -m sphinx -b html -W --keep-going -q docs docs/_build/html
+
+# Build the sdist and wheel, install the wheel into a fresh venv outside the checkout and
+# run the commands a new user would (scripts/release_check.sh).
+release-check: install
+	PY=$(PY) bash scripts/release_check.sh
+
 lint: install
-	$(BIN)/ruff check utm_toolkit tests benchmarks plugins
+	$(BIN)/ruff check utm_toolkit tests benchmarks plugins docs
 	$(BIN)/mypy utm_toolkit
 
 # The newest releases the index serves today, written to constraints.txt (then make test lint).
@@ -50,4 +65,4 @@ lock:
 	PY=$(PY) bash scripts/lock.sh
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache
+	rm -rf $(VENV) .pytest_cache .mypy_cache docs/_build docs/api docs/tutorials/_generated

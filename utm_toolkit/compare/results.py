@@ -1,5 +1,5 @@
 """A comparison's results as data: one :class:`RunRecord` per run, the tidy table, its summary
-and paired tests. Writing them to files is :mod:`.export`'s job."""
+and paired tests. Writing them to files is :mod:`utm_toolkit.compare.export`'s job."""
 
 from __future__ import annotations
 
@@ -97,7 +97,7 @@ class ComparisonResult:
     """The runs of a comparison and everything derived from them.
 
     The file methods (:meth:`to_csv`, :meth:`save`, ...) are shorthands for the functions of
-    :mod:`.export`.
+    :mod:`utm_toolkit.compare.export`.
     """
 
     rows: tuple[RunRecord, ...]

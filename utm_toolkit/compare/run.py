@@ -109,7 +109,7 @@ class Checked:
 def check_comparison(scenarios: Sequence[Scenario], planners: Sequence[PlannerSpec],
                      runs: int, seed: int) -> Checked:
     """The one validation of a comparison, before any run, wherever it runs (here or on
-    the study engine): ``runs`` in [1, MAX_RUNS], seeds ``seed .. seed + runs - 1`` in
+    the study engine): ``runs`` in [1, MAX_RUNS], seeds ``seed`` to ``seed + runs - 1`` in
     [0, MAX_SEED], unique scenario names, planners validated against the registry, at most
     :data:`~utm_toolkit.io.limits.MAX_RUNS` runs, every planner able to honour every
     scenario's airspace.

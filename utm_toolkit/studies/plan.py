@@ -126,8 +126,8 @@ class StudyPlan:
 
 
 def scenario_name(k: int) -> str:
-    """The name of a cell's ``k``-th pair, as :func:`~utm_toolkit.compare.
-    scenarios_from_pairs` names it."""
+    """The name of a cell's ``k``-th pair, as
+    :func:`~utm_toolkit.compare.scenarios_from_pairs` names it."""
     return f"pair{k + 1:03d}"
 
 

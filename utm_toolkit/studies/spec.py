@@ -106,9 +106,10 @@ class StrategyConfig:
 
 @dataclass(frozen=True)
 class DemandSpec:
-    """How each traffic run's demand is generated (see :func:`~utm_toolkit.traffic.demand.
-    generate_demand`): vertiports placed on free ground with the study's seed (the same
-    network for every repetition), departures drawn with ``seed + run``."""
+    """How each traffic run's demand is generated (see
+    :func:`~utm_toolkit.traffic.demand.generate_demand`): vertiports placed on free ground
+    with the study's seed (the same network for every repetition), departures drawn with
+    ``seed + run``."""
 
     window_s: float = 900.0
     vertiports: int | str = 40  # a number placed on free ground, or a CSV file name,x,y

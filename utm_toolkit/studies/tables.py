@@ -150,8 +150,8 @@ def planner_results(df: pd.DataFrame) -> pd.DataFrame:
 
 def comparison(df: pd.DataFrame, configs: Sequence[Any], runs: int, seed: int,
                time_limit_s: float) -> ComparisonResult:
-    """One cell's rows (``df`` filtered to it) as the :class:`~utm_toolkit.compare.
-    ComparisonResult` that :func:`utm_toolkit.compare.compare` returns."""
+    """One cell's rows (``df`` filtered to it) as the
+    :class:`~utm_toolkit.compare.ComparisonResult` that :func:`utm_toolkit.compare.compare` returns."""
     from ..compare.results import ComparisonResult, RunRecord
 
     rows, routes = [], []

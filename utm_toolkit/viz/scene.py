@@ -443,7 +443,7 @@ def build_scene(
         Box budget of the grid; above it the grid is block-reduced (any occupied).
     constraints
         A placed :class:`~utm_toolkit.geometry.constraints.ConstraintSet`: its volumes drawn
-        as semi-transparent prisms and cylinders (:mod:`.constraints`).
+        as semi-transparent prisms and cylinders (:mod:`utm_toolkit.viz.constraints`).
     constraints_at
         Draw only the constraints active at this time (s from their epoch).
 
