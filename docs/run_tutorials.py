@@ -58,6 +58,7 @@ for step in steps:
         if r.returncode != 0:
             sys.exit(f"{where}: `{step['code']}` exited {r.returncode}")
     elif step["kind"] == "file":
+        os.makedirs(os.path.dirname(step["name"]) or ".", exist_ok=True)
         with open(step["name"], "w") as f:
             f.write(step["code"])
     print(f"[{where} {step['kind']}: {time.perf_counter() - t0:.1f} s]", flush=True)
