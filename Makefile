@@ -45,9 +45,11 @@ bench: install
 # The documentation: every tutorial's code run (its figures and screenshots made), the
 # docstring examples run as doctests, then the API reference and the pages built by Sphinx
 # with warnings as errors (and a public name without a docstring is one). Open
-# docs/_build/html/index.html.
+# docs/_build/html/index.html. TUTORIALS_PY=PY runs the tutorials with another install's
+# interpreter (CI: the release check's fresh venv of the wheel).
+TUTORIALS_PY ?= $(BIN)/python
 docs: install
-	$(BIN)/python docs/run_tutorials.py
+	$(BIN)/python docs/run_tutorials.py --python $(TUTORIALS_PY)
 	$(BIN)/python -m pytest -q -p no:cacheprovider --doctest-modules utm_toolkit
 	$(BIN)/python -m sphinx -b html -W --keep-going -q docs docs/_build/html
 

@@ -208,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=TUTORIALS / "_generated")
     ap.add_argument("pages", nargs="*", help="page names (default: every tutorial)")
     args = ap.parse_args(argv)
+    # Absolute but not resolved: a venv's python is a symlink, and its venv is its folder.
+    args.python = os.path.abspath(args.python)
     pages = sorted(p for p in TUTORIALS.glob("*.md") if p.name != "index.md")
     if args.pages:
         wanted = {Path(p).stem for p in args.pages}

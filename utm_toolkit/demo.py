@@ -25,6 +25,7 @@ def _run(args: list[str]) -> int:
 
 
 def main() -> int:
+    """Run the whole toolkit once into ``out/demo`` (``make demo``); returns the exit status."""
     from .paper import paper_maps_dir, paper_world_path
 
     out = Path("out/demo").resolve()

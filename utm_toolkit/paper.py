@@ -63,6 +63,7 @@ class PaperRow:
     published_time_ms: float | None
 
     def to_json(self) -> dict[str, Any]:
+        """The row as JSON."""
         d = asdict(self)
         d["goal"] = list(self.goal)
         return d

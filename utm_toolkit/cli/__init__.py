@@ -26,6 +26,7 @@ COMMANDS = ("plan", "paper", "world", "constraints", "compare", "simulate", "veh
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``utm`` argument parser: one subcommand per module named in :data:`COMMANDS`."""
     parser = _Parser(
         prog="utm", description="Plan and simulate drone routes through cities (UTM)."
     )

@@ -125,6 +125,7 @@ class RunFolder(JournalledFolder):
     # ------------------------------------------------------------------ the run log
     @property
     def log_path(self) -> Path:
+        """The run log file of the folder."""
         return self.path / RUN_LOG
 
     def start(self, spec: Mapping[str, Any], runs_total: int  # type: ignore[override]

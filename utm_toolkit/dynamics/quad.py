@@ -110,6 +110,7 @@ class VehicleParams:
     # -- derived quantities -------------------------------------------------------------
     @property
     def weight_n(self) -> float:
+        """Weight (N): mass times standard gravity."""
         return self.mass_kg * GRAVITY_M_S2
 
     @property
@@ -119,6 +120,7 @@ class VehicleParams:
 
     @property
     def thrust_to_weight(self) -> float:
+        """Maximum total rotor thrust over the weight (dimensionless)."""
         return 4.0 * self.thrust_coeff * self.rotor_speed_max_rad_s**2 / self.weight_n
 
     @property

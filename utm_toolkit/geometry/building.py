@@ -122,6 +122,7 @@ class Building:
 
     @property
     def is_cylinder(self) -> bool:
+        """Whether the building is an analytic cylinder."""
         return self.cylinder is not None and self.cylinder_transform is not None
 
     @property

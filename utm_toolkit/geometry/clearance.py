@@ -84,9 +84,11 @@ class Violation:
 
     @property
     def shortfall_m(self) -> float:
+        """How much closer than its margin the route comes (m)."""
         return self.margin_m - self.clearance_m
 
     def describe(self) -> str:
+        """One phrase naming the element and the margin it breaks."""
         what = ("overflies or enters no-fly element" if self.no_fly else
                 f"comes within {self.clearance_m:.3f} m of")
         return f"it {what} {self.kind} {self.name!r} (margin {self.margin_m:g} m)"
@@ -106,6 +108,7 @@ class Certification:
     worst: Violation | None = None
 
     def to_json(self) -> dict[str, Any]:
+        """The certification as JSON (non-finite numbers as null)."""
         def num(v: float) -> float | None:
             return float(v) if math.isfinite(v) else None
 
@@ -197,6 +200,7 @@ class ClearanceModel:
     # ------------------------------------------------------------------ summaries
     @property
     def regulation(self) -> str | None:
+        """The regulation profile's name, or None."""
         return None if self.profile is None else self.profile.name
 
     @property
@@ -207,6 +211,7 @@ class ClearanceModel:
 
     @property
     def min_margin_m(self) -> float:
+        """The smallest margin (m) any obstacle has (the base margin when there are none)."""
         m = self._all_margins
         return float(m.min()) if len(m) else self.margin_m
 

@@ -87,6 +87,7 @@ class Georef:
         return np.column_stack([x, y, z])
 
     def to_json(self) -> dict[str, Any]:
+        """Origin (WGS84 degrees) and PROJ string as JSON."""
         return {"origin_lat": self.origin_lat, "origin_lon": self.origin_lon, "proj": self.proj}
 
 

@@ -144,6 +144,7 @@ class OccupancyGrid:
 
     @property
     def n_levels(self) -> int:
+        """Number of flight levels."""
         return self.shape[0]
 
     @property
@@ -167,6 +168,7 @@ class OccupancyGrid:
         return iy, ix
 
     def in_bounds(self, iy: int, ix: int) -> bool:
+        """Whether cell ``(iy, ix)`` is inside the grid."""
         _, ny, nx = self.shape
         return 0 <= iy < ny and 0 <= ix < nx
 
@@ -199,6 +201,8 @@ class OccupancyGrid:
         return OccupancyGrid(data, **kw)  # type: ignore[arg-type]
 
     def select_levels(self, indices: Sequence[int]) -> OccupancyGrid:
+        """The grid restricted to the levels at ``indices`` (their altitudes and obstacle heights
+        kept)."""
         idx = list(indices)
         ext: dict[str, object] = {}
         if self.z_lo is not None and self.z_hi is not None:

@@ -54,9 +54,11 @@ class Rule:
 
     @property
     def distance_m(self) -> float:
+        """The rule's distance (m); 0 for a no-fly rule without one."""
         return self.distance.metres if self.distance is not None else 0.0
 
     def applies(self, kind: str, altitude_m: float) -> bool:
+        """Whether the rule covers ``kind`` at ``altitude_m`` (m; band edges included)."""
         # Bands are closed: at a band edge (e.g. 131 ft) both rows apply, the larger wins.
         return kind in self.kinds and self.alt_from_m - 1e-9 <= altitude_m <= self.alt_to_m + 1e-9
 
@@ -74,6 +76,7 @@ class Profile:
 
     @property
     def kinds(self) -> tuple[str, ...]:
+        """Every element kind some rule of the profile names, sorted."""
         return tuple(sorted({k for r in self.rules for k in r.kinds}))
 
     def _kind(self, element_kind: str) -> str:
@@ -93,6 +96,7 @@ class Profile:
         return a
 
     def rules_for(self, element_kind: str, altitude_m: float) -> tuple[Rule, ...]:
+        """The rules that apply to an element of ``element_kind`` at ``altitude_m`` (m)."""
         k, a = self._kind(element_kind), self._alt(altitude_m)
         return tuple(r for r in self.rules if r.applies(k, a))
 
@@ -156,7 +160,15 @@ def get_profile(profile: str | Profile) -> Profile:
 
 
 def margin_for(profile: str | Profile, element_kind: str, altitude_m: float) -> float:
-    """Minimum distance (m) the profile requires from ``element_kind`` at ``altitude_m`` (m)."""
+    """Minimum distance (m) the profile requires from ``element_kind`` at ``altitude_m`` (m).
+
+    Examples
+    --------
+    The paper's Brazilian table at 50 m: 30 m from a building, 9.3 km from an aerodrome.
+
+    >>> margin_for("brazil", "building", 50.0), margin_for("brazil", "aerodrome", 50.0)
+    (30.0, 9300.0)
+    """
     return get_profile(profile).margin_for(element_kind, altitude_m)
 
 

@@ -84,6 +84,7 @@ class LoadReport:
     default_height_m: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
+        """The report as JSON."""
         return {"features": dict(self.features), "replaced_by_parts": self.replaced_by_parts,
                 "remainders": self.remainders, "repairs": dict(self.repairs),
                 "invalid_values": dict(self.invalid_values), "defaults": dict(self.defaults),
@@ -124,6 +125,7 @@ class WorldSummary:
 
     @property
     def built_fraction(self) -> float:
+        """Footprint area over the world's area."""
         return self.footprint_area_m2 / self.area_m2
 
     def to_json(self) -> dict[str, Any]:
@@ -222,6 +224,7 @@ class World:
 
     @property
     def kinds(self) -> tuple[str, ...]:
+        """Each building's regulation kind, in building order."""
         return tuple(b.kind for b in self.buildings)
 
     def info(self) -> WorldSummary:

@@ -175,6 +175,7 @@ class Journal:
             raise self.error(f"{self.path}: cannot write the {self.what} ({why})") from None
 
     def sync(self) -> None:
+        """Flush the journal to disk (fsync; a failure is ignored)."""
         if self._fh is not None:
             with contextlib.suppress(OSError):
                 os.fsync(self._fh.fileno())
@@ -251,6 +252,7 @@ class JournalledFolder:
 
     @property
     def manifest_path(self) -> Path:
+        """The folder's manifest file."""
         return self.path / self.kind.manifest
 
     def read_manifest(self) -> dict[str, Any] | None:
@@ -348,11 +350,13 @@ class JournalledFolder:
         return j
 
     def close_journal(self, path: Path) -> None:
+        """Close the journal at ``path`` if it is open."""
         j = self._journals.pop(path, None)
         if j is not None:
             j.close()
 
     def sync(self) -> None:
+        """Flush every open journal to disk."""
         for j in self._journals.values():
             j.sync()
 

@@ -59,6 +59,7 @@ class Shape:
         """Raise :class:`_Mismatch` unless ``value`` has this shape."""
 
     def fail(self, at: str, value: Any) -> _Mismatch:
+        """The mismatch error of ``value`` at ``at``."""
         return _Mismatch(at, self.what, value)
 
 
@@ -83,6 +84,7 @@ class Str(Shape):
 
 
 class Bool(Shape):
+    """A JSON boolean."""
     what = "true or false"
 
     def check(self, value: Any, at: str) -> None:

@@ -2,11 +2,11 @@
 (26-connected across levels), with euclidean, manhattan and octile heuristics.
 
 Everything but the search (rasters, margins or the paper's inflation, endpoints, routes) is
-the grid-planner base (:mod:`utm_toolkit.planners.grid`). The search runs in numba: by default (corner cutting
-allowed) the jump-point search of :mod:`._jps_core`, which returns the same optimal cost as
-the plain A* of :mod:`._astar_core` while expanding only jump points, on bit-packed
-restrictions (1 bit per node) and a workspace that holds only the nodes it touches; the plain
-A* serves ``search=plain`` and the no-corner-cutting rule.
+the grid-planner base (:mod:`utm_toolkit.planners.grid`). The search runs in numba: by
+default (corner cutting allowed) the jump-point search of :mod:`._jps_core`, which returns
+the same optimal cost as the plain A* of :mod:`._astar_core` while expanding only jump
+points, on bit-packed restrictions (1 bit per node) and a workspace that holds only the nodes
+it touches; the plain A* serves ``search=plain`` and the no-corner-cutting rule.
 
 astar3d on a large lattice (``suboptimality`` auto: 2e7 nodes or more) whose levels are
 nested (ground-standing buildings) uses the nested-levels search of :mod:`._nested`: the

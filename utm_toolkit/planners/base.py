@@ -186,7 +186,15 @@ class Airspace:
 
     @staticmethod
     def parse(value: Airspace | str | None) -> Airspace:
-        """``None``/``"levels"`` or ``"band:MIN,MAX"`` (m) -> Airspace; errors name the text."""
+        """``None``/``"levels"`` or ``"band:MIN,MAX"`` (m) -> Airspace; errors name the text.
+
+        Examples
+        --------
+        >>> Airspace.parse("band:40,100")
+        Airspace(kind='band', min_m=40.0, max_m=100.0)
+        >>> Airspace.parse(None).kind
+        'levels'
+        """
         if value is None:
             return Airspace()
         if isinstance(value, Airspace):
@@ -411,6 +419,7 @@ class PlanResult:
 
     @property
     def solved(self) -> bool:
+        """Whether the status is ``solved``."""
         return self.status is Status.SOLVED
 
     @property
@@ -470,7 +479,15 @@ class PlanResult:
 
 
 def route_length(waypoints: np.ndarray | Sequence[Sequence[float]]) -> float:
-    """Sum of Euclidean segment lengths (m) of a polyline."""
+    """Sum of Euclidean segment lengths (m) of a polyline.
+
+    Examples
+    --------
+    Take-off to 10 m, 50 m across, landing:
+
+    >>> route_length([(0, 0, 0), (0, 0, 10), (30, 40, 10), (30, 40, 0)])
+    70.0
+    """
     p = np.asarray(waypoints, dtype=float).reshape(-1, 3)
     if len(p) < 2:
         return 0.0
@@ -487,12 +504,15 @@ class Planner(Protocol):
     summary: ClassVar[str]
     config: Mapping[str, Any]
 
-    def prepare(self, problem: Problem) -> Any: ...
+    def prepare(self, problem: Problem) -> Any:
+        """Per-world work for ``problem`` (cached on the world), outside the time budget."""
 
     def plan(self, problem: Problem, termination: Termination | None = None
-             ) -> PlanResult: ...
+             ) -> PlanResult:
+        """Answer one query within ``termination`` (default: the problem's time budget)."""
 
-    def clear(self) -> None: ...
+    def clear(self) -> None:
+        """Forget the instance's own state (workspaces)."""
 
 
 class BasePlanner:

@@ -159,6 +159,7 @@ class GridPlanner(BasePlanner):
     # ------------------------------------------------------------------ preparation
     @property
     def three_d(self) -> bool:
+        """Whether the planner searches in 3D (else each level in 2D)."""
         return str(self.config.get("mode", self.mode)) == "3d"
 
     def grid_for(self, problem: Problem) -> OccupancyGrid:

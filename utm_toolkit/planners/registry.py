@@ -35,10 +35,12 @@ class PlannerEntry(Entry):
 
     @property
     def cls(self) -> type[Planner]:
+        """The registered planner class."""
         return self.obj  # type: ignore[no-any-return]
 
     @property
     def specs(self) -> PlannerSpecs:
+        """The planner class's specs."""
         return self.cls.specs
 
 

@@ -28,6 +28,21 @@ def plan(problem: Problem, planner: str | Planner = "astar3d", *, smooth: bool =
         cannot honour the problem. A start or goal outside, in an obstacle or inside the
         margin is the status ``invalid_start`` / ``invalid_goal`` (a planner that raises
         instead raises here).
+
+    Examples
+    --------
+    A 100 m square at 5 m cells with a wall in the middle, one flight level at 50 m:
+
+    >>> import numpy as np
+    >>> from utm_toolkit import OccupancyGrid, Problem, plan
+    >>> data = np.zeros((1, 20, 20), dtype=bool)
+    >>> data[0, 5:15, 8:12] = True
+    >>> grid = OccupancyGrid(data, 5.0, (0.0, 0.0), (50.0,))
+    >>> route = plan(Problem((2.5, 2.5, 0.0), (97.5, 97.5, 0.0), grid=grid), "astar2d")
+    >>> route.status.value, round(route.length_m, 1)
+    ('solved', 257.8)
+    >>> route.waypoints[0], route.waypoints[-1]
+    ((2.5, 2.5, 0.0), (97.5, 97.5, 0.0))
     """
     if isinstance(planner, str):
         inst = registry.make(planner, **options)

@@ -89,6 +89,7 @@ class TrackingEnvelope:
     samples: int
 
     def to_json(self) -> dict[str, Any]:
+        """The envelope as a class of an envelope file (the vehicle is the file's)."""
         return {k: v for k, v in asdict(self).items() if k != "vehicle"}
 
     @staticmethod

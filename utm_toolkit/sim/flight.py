@@ -268,6 +268,7 @@ class FlightResult:
 
     @property
     def landed(self) -> bool:
+        """Whether the flight landed."""
         return self.status == "landed"
 
     def to_json(self) -> dict[str, Any]:
@@ -366,11 +367,13 @@ class NoisySensors:
         self.rng = np.random.default_rng(self.seed)
 
     def reset(self) -> None:
+        """Reset the wrapped controller and the noise generator (to its seed)."""
         self.inner.reset()
         self.rng = np.random.default_rng(self.seed)
 
     def update(self, t_s: float, state: np.ndarray, setpoint: Setpoint,
                on_ground: bool) -> np.ndarray:
+        """The wrapped controller's rotor speeds for the state with sensor noise added."""
         x = np.array(state, dtype=float)
         x[0:3] += self.rng.normal(0.0, self.sigma[0], 3)
         x[3:6] += self.rng.normal(0.0, self.sigma[1], 3)
@@ -624,10 +627,12 @@ class Trajectory:
 
     @property
     def positions(self) -> np.ndarray:
+        """Positions (N, 3), m."""
         return self.states[:, 0:3]
 
     @property
     def velocities(self) -> np.ndarray:
+        """Velocities (N, 3), m/s."""
         return self.states[:, 3:6]
 
     @property
@@ -637,6 +642,7 @@ class Trajectory:
 
     @property
     def body_rates(self) -> np.ndarray:
+        """Body angular rates (N, 3), rad/s."""
         return self.states[:, 10:13]
 
 

@@ -153,6 +153,7 @@ def check_handshake(address: str, timeout_s: float) -> None:
 
 
 def check_workers(workers: Any) -> int | None:
+    """``workers`` checked: None, or an integer from 1 to :data:`MAX_WORKERS`."""
     if workers is None:
         return None
     if isinstance(workers, bool) or not isinstance(workers, int) or \
@@ -321,6 +322,7 @@ class Engine:
     # ---------------------------------------------------------------- use
     @property
     def local(self) -> bool:
+        """Whether the engine runs its own local cluster (no ``--scheduler``)."""
         return self.scheduler is None
 
     @property

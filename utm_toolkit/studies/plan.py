@@ -40,6 +40,7 @@ class PlannerCell:
 
     @property
     def label(self) -> str:
+        """The cell in words: world, margin, airspace and regulation."""
         reg = f" regulation={self.regulation}" if self.regulation else ""
         return f"{self.world_name} margin={self.margin_m:g} airspace={self.airspace}{reg}"
 
@@ -58,6 +59,7 @@ class TrafficCell:
 
     @property
     def label(self) -> str:
+        """The cell in words: world, margin, regulation, separation and demand."""
         reg = f" regulation={self.regulation}" if self.regulation else ""
         return (f"{self.world_name} margin={self.margin_m:g}{reg} "
                 f"separation={self.separation[0]:g},{self.separation[1]:g} "
@@ -77,6 +79,7 @@ class PlannerRun:
 
     @property
     def scenario_name(self) -> str:
+        """The name of the run's pair (:func:`scenario_name`)."""
         return scenario_name(self.scenario)
 
 
@@ -163,6 +166,7 @@ def planner_cells(study: PlannerStudy, sources: Sequence[Any]) -> list[PlannerCe
 
 
 def traffic_cells(study: TrafficStudy) -> list[TrafficCell]:
+    """Every cell of a traffic study, in the canonical order."""
     combos = itertools.product(range(len(study.worlds)), study.margins_m, study.regulations,
                                study.separations, study.flights)
     return [TrafficCell(k, w, study.worlds[w].name, m, s, f, reg)

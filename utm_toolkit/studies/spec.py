@@ -86,6 +86,7 @@ class WorldSpec:
         return load_source(self.source, **dict(self.options))
 
     def to_json(self) -> dict[str, Any]:
+        """The world entry as JSON (source, name, load options)."""
         return {"source": self.source, "name": self.name, **dict(self.options)}
 
 
@@ -118,6 +119,7 @@ class DemandSpec:
     priorities: tuple[tuple[int, float], ...] = ((0, 0.8), (1, 0.15), (2, 0.05))
 
     def to_json(self) -> dict[str, Any]:
+        """The demand settings as JSON."""
         return {"window_s": self.window_s, "vertiports": self.vertiports,
                 "vertiport_spacing_m": self.vertiport_spacing_m, "arrivals": self.arrivals,
                 "priorities": {str(k): v for k, v in self.priorities}}

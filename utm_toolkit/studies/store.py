@@ -254,9 +254,11 @@ class ResultStore(JournalledFolder):
 
     # ---------------------------------------------------------------- tasks
     def task_dir(self, task: int) -> Path:
+        """The folder of task ``task``'s part."""
         return self.path / RUNS / f"task={task:06d}"
 
     def task_done(self, task: int) -> bool:
+        """Whether task ``task`` has its part."""
         return task in self._parts
 
     def journal_runs(self, task: int) -> dict[int, dict[str, Any]]:
@@ -294,6 +296,7 @@ class ResultStore(JournalledFolder):
             (d / JOURNAL).unlink()
 
     def parts(self) -> list[Path]:
+        """The Parquet parts of the finished tasks."""
         return read_parts_of(self.path)
 
     # ---------------------------------------------------------------- failures
@@ -303,6 +306,7 @@ class ResultStore(JournalledFolder):
                                                                   default=str)
 
     def failures(self) -> list[dict[str, Any]]:
+        """The failure records of the study, read back and checked."""
         return list(read_journal(self.path / FAILURES, "failures log", FAILURE_LINE,
                                  lambda _o, n: n, line_what="a failure record of a study",
                                  error=StudyFolderError).values())

@@ -151,7 +151,8 @@ def planner_results(df: pd.DataFrame) -> pd.DataFrame:
 def comparison(df: pd.DataFrame, configs: Sequence[Any], runs: int, seed: int,
                time_limit_s: float) -> ComparisonResult:
     """One cell's rows (``df`` filtered to it) as the
-    :class:`~utm_toolkit.compare.ComparisonResult` that :func:`utm_toolkit.compare.compare` returns."""
+    :class:`~utm_toolkit.compare.ComparisonResult` that :func:`utm_toolkit.compare.compare`
+    returns."""
     from ..compare.results import ComparisonResult, RunRecord
 
     rows, routes = [], []
@@ -216,6 +217,7 @@ def routes_lines(df: pd.DataFrame) -> str:
 
 # ----------------------------------------------------------------------------- traffic
 def traffic_results(df: pd.DataFrame) -> pd.DataFrame:
+    """The results table of a traffic study's runs (the part columns a reader wants)."""
     cols = [c for c in part_columns("traffic") if c not in ("i", "metrics_json")]
     return df[cols].copy()
 

@@ -137,6 +137,7 @@ class ViewerServer:
     # ------------------------------------------------------------------ control
     @property
     def running(self) -> bool:
+        """Whether the server thread is alive."""
         return self._thread.is_alive()
 
     @property

@@ -124,6 +124,7 @@ class Outline:
 
     @property
     def is_circle(self) -> bool:
+        """Whether the outline is a circle (else a polygon)."""
         return self.center is not None
 
     def to_json(self) -> dict[str, Any]:
@@ -172,6 +173,7 @@ class ConstraintVolume:
     # ------------------------------------------------------------------ placement
     @property
     def placed(self) -> bool:
+        """Whether the volume has its world-frame shape."""
         return self.shape is not None
 
     def _need_shape(self) -> Outline:
@@ -399,6 +401,7 @@ class WeeklyPeriod:
 
     @property
     def duration_s(self) -> float:
+        """Length of one occurrence (s); a period across midnight wraps."""
         d = self.end_s - self.start_s
         return d if d > 0 else d + DAY_S
 
@@ -424,6 +427,7 @@ class WeeklyPeriod:
         return clip(union(out), t0, t1)
 
     def describe(self) -> str:
+        """The period as ED-269 writes it: days and times of day."""
         names = ("MON", "TUE", "WED", "THU", "FRI", "SAT", "SUN")
         days = "ANY" if len(self.days) == 7 else ",".join(names[d] for d in sorted(self.days))
 
@@ -473,6 +477,8 @@ class Window:
     weekly: tuple[WeeklyPeriod, ...] = ()
 
     def intervals(self, t0: float, t1: float) -> list[Interval]:
+        """The half-open intervals (s) of ``[t0, t1)`` in which the window holds, sorted and
+        disjoint."""
         lo = t0 if self.start_s is None else max(t0, self.start_s)
         hi = t1 if self.end_s is None else min(t1, self.end_s)
         if hi <= lo:
@@ -482,6 +488,7 @@ class Window:
         return clip(union(iv for p in self.weekly for iv in p.intervals(lo, hi)), lo, hi)
 
     def describe(self) -> str:
+        """The window in words: its interval (s) and weekly periods, or ``always``."""
         parts = []
         if self.start_s is not None or self.end_s is not None:
             a = "..." if self.start_s is None else f"{self.start_s:g}"
@@ -499,6 +506,7 @@ class Schedule:
 
     @property
     def permanent(self) -> bool:
+        """Whether the schedule has no windows (always active)."""
         return not self.windows
 
     def intervals(self, t0: float, t1: float) -> list[Interval]:
@@ -510,9 +518,11 @@ class Schedule:
         return union(iv for w in self.windows for iv in w.intervals(t0, t1))
 
     def active(self, t: float) -> bool:
+        """Whether the schedule holds at ``t`` (s from the epoch)."""
         return holds(self.intervals(t - 1.0, t + 1.0), t)
 
     def describe(self) -> str:
+        """The schedule in words: ``permanent`` or its windows."""
         return "permanent" if self.permanent else "; ".join(w.describe() for w in self.windows)
 
 
@@ -553,6 +563,7 @@ class Constraint:
 
     @property
     def placed(self) -> bool:
+        """Whether every volume has its world-frame shape (:meth:`ConstraintSet.place`)."""
         return all(v.placed for v in self.volumes)
 
 
@@ -593,10 +604,12 @@ class ConstraintSet:
 
     @property
     def ids(self) -> tuple[str, ...]:
+        """The constraints' ids, in file order."""
         return tuple(c.id for c in self.constraints)
 
     @property
     def placed(self) -> bool:
+        """Whether every constraint is placed in a world."""
         return all(c.placed for c in self.constraints)
 
     # ------------------------------------------------------------------ selections
@@ -618,6 +631,7 @@ class ConstraintSet:
         return self.where(lambda c: c.restricts(auth))
 
     def of_kind(self, *kinds: Restriction | str) -> ConstraintSet:
+        """The constraints whose restriction is one of ``kinds``."""
         ks = {Restriction(k) for k in kinds}
         return self.where(lambda c: c.restriction in ks)
 
@@ -626,6 +640,7 @@ class ConstraintSet:
         return [(i, k) for i, c in enumerate(self.constraints) for k in range(len(c.volumes))]
 
     def volume(self, ref: VolumeRef) -> ConstraintVolume:
+        """The volume a ``(constraint index, volume index)`` reference names."""
         return self.constraints[ref[0]].volumes[ref[1]]
 
     def intervals(self, ref: VolumeRef, t0: float, t1: float) -> list[Interval]:

@@ -76,6 +76,7 @@ class Intrusion:
     t_end: float
 
     def to_json(self) -> dict[str, object]:
+        """The intrusion as JSON (times in s from the epoch)."""
         return {"constraint_id": self.constraint_id, "volume": self.volume,
                 "restriction": self.restriction, "t_start_s": self.t_start,
                 "t_end_s": self.t_end}

@@ -112,6 +112,11 @@ def parse_duration(value: Any, what: str) -> float:
     ------
     InputError
         For anything else, or a negative or infinite duration.
+
+    Examples
+    --------
+    >>> parse_duration("PT1H30M", "duration"), parse_duration(90, "duration")
+    (5400.0, 90.0)
     """
     def bad() -> InputError:
         return InputError(f"{what} {shown(value)}: expected a duration in seconds or "
@@ -156,7 +161,13 @@ def end_of_day(t: float) -> float:
 # ----------------------------------------------------------------------------- intervals
 def union(intervals: Iterable[Interval]) -> list[Interval]:
     """Sorted, disjoint ``[start, end)`` intervals covering the given ones (empty ones
-    dropped; touching ones merged)."""
+    dropped; touching ones merged).
+
+    Examples
+    --------
+    >>> union([(0, 10), (5, 20), (30, 40), (50, 50)])
+    [(0.0, 20.0), (30.0, 40.0)]
+    """
     iv = sorted((float(a), float(b)) for a, b in intervals if b > a)
     out: list[Interval] = []
     for a, b in iv:

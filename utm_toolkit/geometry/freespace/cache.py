@@ -186,6 +186,7 @@ def key_text(fields: dict[str, Any]) -> str:
 
 
 def path_for(directory: Path, fields: dict[str, Any]) -> Path:
+    """The cache file of the lattice whose settings are ``fields``, in ``directory``."""
     digest = hashlib.sha256(key_text(fields).encode()).hexdigest()[:24]
     return directory / f"lattice-{digest}.bin"
 

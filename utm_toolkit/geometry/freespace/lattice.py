@@ -67,18 +67,22 @@ class Lattice:
     # ------------------------------------------------------------------ frame
     @property
     def shape(self) -> tuple[int, int, int]:
+        """``(levels, ny, nx)``."""
         return self.grid.shape
 
     @property
     def n_levels(self) -> int:
+        """Number of flight levels."""
         return int(self.grid.shape[0])
 
     @property
     def levels(self) -> tuple[float, ...]:
+        """The flight levels' altitudes (m)."""
         return self.grid.levels
 
     @property
     def resolution(self) -> float:
+        """Cell size (m)."""
         return float(self.grid.resolution)
 
     @property
@@ -88,6 +92,7 @@ class Lattice:
 
     @property
     def protocol(self) -> str:
+        """``margin`` (restricted by the clearance model) or ``paper`` (the paper's inflation)."""
         return "margin" if self.certified else "paper"
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
@@ -105,11 +110,13 @@ class Lattice:
                 np.floor((p[:, 0] - ox) / r).astype(np.int64))
 
     def in_grid(self, iy: int, ix: int) -> bool:
+        """Whether cell ``(iy, ix)`` is inside the grid."""
         _, ny, nx = self.shape
         return 0 <= iy < ny and 0 <= ix < nx
 
     def cell_center(self, iy: np.ndarray | int, ix: np.ndarray | int
                     ) -> tuple[np.ndarray, np.ndarray]:
+        """World x, y (m) of the centres of cells ``(iy, ix)``."""
         return self.grid.cell_center(iy, ix)  # type: ignore[no-any-return]
 
     # ------------------------------------------------------------------ derived masks
@@ -372,10 +379,12 @@ class LatticeSpec:
 
     @property
     def res(self) -> float:
+        """The cell size (m): the one asked for, else the default."""
         return float(self.resolution_m) if self.resolution_m > 0 else DEFAULT_RESOLUTION_M
 
     @property
     def paper(self) -> bool:
+        """Whether the spec asks for the paper's inflation protocol."""
         return self.paper_inflation >= 0
 
 

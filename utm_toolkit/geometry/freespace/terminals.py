@@ -57,6 +57,7 @@ class Terminal:
 
     @property
     def level(self) -> int:
+        """The flight level index of the terminal's node."""
         return self.node[0]
 
 

@@ -131,6 +131,7 @@ class LoaderEntry(Entry):
 
     @property
     def loader(self) -> WorldLoader:
+        """The registered loader object."""
         return self.obj  # type: ignore[no-any-return]
 
 
@@ -267,6 +268,17 @@ def load_world(src: str | os.PathLike[str], **options: Any) -> World:
     ------
     WorldError / InputError
         Naming the source and what was expected.
+
+    Examples
+    --------
+    A generated 300 m city (seed 1) and the shipped extract of Helsinki:
+
+    >>> city = load_world("city:1:300")
+    >>> len(city.buildings), city.levels[:3], city.bounds[:2]
+    (54, (55.0, 65.0, 75.0), (-150.0, -150.0))
+    >>> helsinki = load_world("helsinki")
+    >>> helsinki.georef is not None and len(helsinki.buildings) > 500
+    True
     """
     return registry.load_world(src, **options)
 

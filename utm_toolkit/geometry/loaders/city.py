@@ -42,6 +42,7 @@ class CityParams:
     height_step_m: float = 10.0
 
     def check(self) -> None:
+        """Raise a WorldError naming the first parameter out of its range."""
         def bad(what: str) -> WorldError:
             return WorldError(f"city parameters: {what}")
 
@@ -181,7 +182,9 @@ class CityLoader:
     summary = "city:SEED[:SIZE_M] (a generated city)"
 
     def matches(self, src: str) -> bool:
+        """Whether ``src`` is a ``city:`` spec."""
         return src.startswith("city:")
 
     def load(self, src: str, options: LoadOptions) -> Source:
+        """The generated city of ``src`` (``city:SEED[:SIZE_M]``)."""
         return Source(city_from_spec(src), None, src)

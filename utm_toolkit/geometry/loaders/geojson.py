@@ -43,9 +43,11 @@ class GeoJsonLoader:
     summary = "a GeoJSON file of building footprints (.geojson)"
 
     def matches(self, src: str) -> bool:
+        """Whether ``src`` names a ``.geojson`` file."""
         return src.lower().endswith((".geojson", ".geo.json"))
 
     def load(self, src: str, options: LoadOptions) -> Source:
+        """The world of the GeoJSON footprints file ``src``."""
         return Source(load_geojson(src, options), None, src)
 
 

@@ -46,9 +46,11 @@ class GeoParquetLoader:
     summary = "a GeoParquet file of buildings in the Overture schema (.parquet)"
 
     def matches(self, src: str) -> bool:
+        """Whether ``src`` names a ``.parquet`` file."""
         return src.lower().endswith((".parquet", ".geoparquet"))
 
     def load(self, src: str, options: LoadOptions) -> Source:
+        """The world of the GeoParquet buildings file ``src``."""
         return Source(load_geoparquet(src, options), None, src)
 
 

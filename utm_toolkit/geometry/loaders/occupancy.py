@@ -494,9 +494,11 @@ class OccupancyLoader:
     summary = "a map_server maps directory, map .yaml/.pgm or .npy occupancy stack"
 
     def matches(self, src: str) -> bool:
+        """Whether ``src`` is a directory or an ``.npy``, ``.yaml`` or ``.pgm`` file."""
         return os.path.isdir(src) or src.lower().endswith((".npy", ".yaml", ".yml", ".pgm"))
 
     def load(self, src: str, options: LoadOptions) -> Source:
+        """The world and grid of a map_server directory, map YAML/PGM or ``.npy`` array."""
         if not os.path.exists(src):
             raise WorldError(f"world source {src!r}: no such file or directory")
         grid = load_grid(src, resolution=options.resolution_m, origin=options.origin,

@@ -73,9 +73,11 @@ class OsmLoader:
                + ", ".join(CITIES))
 
     def matches(self, src: str) -> bool:
+        """Whether ``src`` is an ``.osm``/``.osm.pbf`` file or a shipped city's name."""
         return _format(src) is not None or src.strip().lower() in CITIES
 
     def load(self, src: str, options: LoadOptions) -> Source:
+        """The world of an OpenStreetMap file or a shipped city."""
         return Source(load_osm(src, options), None, src)
 
 

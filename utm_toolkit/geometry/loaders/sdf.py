@@ -112,9 +112,11 @@ class SdfLoader:
     summary = "a Gazebo .world/.sdf file"
 
     def matches(self, src: str) -> bool:
+        """Whether ``src`` names a ``.world`` or ``.sdf`` file."""
         return src.lower().endswith((".world", ".sdf"))
 
     def load(self, src: str, options: LoadOptions) -> Source:
+        """The world of a Gazebo ``.world``/``.sdf`` file."""
         return Source(load_sdf(src), None, src)
 
 

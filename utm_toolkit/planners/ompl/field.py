@@ -39,9 +39,11 @@ class ExcessField:
 
     @property
     def cell_half_diagonal(self) -> float:
+        """Half the diagonal of a field cell (m)."""
         return self.h * math.sqrt(3.0) / 2.0
 
     def index(self, p: np.ndarray) -> tuple[int, int, int]:
+        """The field cell ``(iz, iy, ix)`` nearest to point ``p`` (clipped to the field)."""
         ijk = np.rint((np.asarray(p, float) - np.asarray(self.lo)) / self.h).astype(int)
         nz, ny, nx = self.shape
         return (int(np.clip(ijk[2], 0, nz - 1)), int(np.clip(ijk[1], 0, ny - 1)),

@@ -57,11 +57,13 @@ class Forked:
         return True
 
     def join(self, timeout: float) -> None:
+        """Wait at most ``timeout`` (s) for the child to exit."""
         end = time.monotonic() + timeout
         while not self.poll_exit() and time.monotonic() < end:
             time.sleep(0.005)
 
     def kill(self) -> None:
+        """Kill the child (SIGKILL) unless it has exited."""
         import os
         import signal
 

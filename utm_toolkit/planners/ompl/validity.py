@@ -110,6 +110,7 @@ class FieldValidity:
                 int(self.config["field_points"]), round(s_res, 9))
 
     def prepared(self, problem: Problem) -> bool:
+        """Whether the problem's field is already built."""
         from ...geometry.derived import peek
 
         assert problem.world is not None
@@ -136,6 +137,8 @@ class FieldValidity:
 
     def pose(self, base: dict[str, Any], prep: FieldPrep, flat: bool, zlo: float, zhi: float,
              reused: bool) -> tuple[Posed | None, str]:
+        """Pose the query for OMPL on the excess field; ``(None, reason)`` when it cannot be posed.
+        """
         model = base["model"]
         s0, g0, cruise = base["s0"], base["g0"], base["z_fixed"]
         e_ends = model.excess_points(np.vstack([s0, g0]))
@@ -183,6 +186,7 @@ class FieldValidity:
         return stats["_counts"], None
 
     def refine(self, pts: np.ndarray, q: Posed, info: dict[str, Any]) -> np.ndarray:
+        """The solved path's points, unchanged (the field checks motions exactly)."""
         return pts
 
 
@@ -207,6 +211,7 @@ class LatticeValidity:
 
     @property
     def resolution_m(self) -> float:
+        """The lattice cell size (m): the option's, else the default."""
         from ...geometry.freespace.budget import DEFAULT_RESOLUTION_M
 
         return float(self.config["lattice_resolution_m"]) or DEFAULT_RESOLUTION_M
@@ -223,6 +228,7 @@ class LatticeValidity:
                            extras=LABELS)
 
     def prepared(self, problem: Problem) -> bool:
+        """Whether the problem's lattice validity is already built."""
         from ...geometry.derived import peek
 
         return peek(problem.world, "ompl-lattice", self._key(problem)) is not None
@@ -257,6 +263,7 @@ class LatticeValidity:
 
     def pose(self, base: dict[str, Any], prep: LatticePrep, flat: bool, zlo: float,
              zhi: float, reused: bool) -> tuple[Posed | None, str]:
+        """Pose the query for OMPL on the lattice; ``(None, reason)`` when it cannot be posed."""
         from ...geometry.freespace.terminals import attach
 
         lat, model = prep.lat, base["model"]
