@@ -14,8 +14,10 @@ What runs, in order:
   (Debian's ``/usr/bin/chromium`` through Playwright, as the browser tests do); without
   them a placeholder image is written and the page still builds.
 
-Any other block (``toml``, ``text``, ``yaml``) is only shown. A failing block stops its page
-with the page's file and line in the traceback; the script exits 1 when any page failed.
+Any other block (``toml``, ``text``, ``yaml``) is only shown. What a block prints (a
+command's standard output) is kept in ``<out>/<page>/outputs.json`` by the block's first
+line; the docs build shows it under the block. A failing block stops its page with the
+page's file and line in the traceback; the script exits 1 when any page failed.
 
 Usage: ``python docs/run_tutorials.py [--python PY] [--out DIR] [PAGE ...]``. ``make docs``
 runs it with the checkout's interpreter; the release check with a fresh install's.
@@ -44,23 +46,50 @@ SCREENSHOT = re.compile(r"^%\s*screenshot:\s*(\S+)\s*->\s*(\S+)\s*$")
 
 #: Runs in the tutorial's interpreter: the steps of one page, from a JSON file.
 DRIVER = r"""
-import json, os, subprocess, sys, time
+import contextlib, io, json, os, subprocess, sys, time
 steps = json.load(open(sys.argv[1]))
 ns = {"__name__": "__main__"}
+outputs = {}
+
+
+class Tee(io.TextIOBase):
+    def __init__(self, *streams):
+        self.streams = streams
+
+    def write(self, text):
+        for s in self.streams:
+            s.write(text)
+        return len(text)
+
+    def flush(self):
+        for s in self.streams:
+            s.flush()
+
+
 for step in steps:
     t0 = time.perf_counter()
     where = f"{step['page']}:{step['line']}"
+    seen = io.StringIO()
     if step["kind"] == "python":
-        exec(compile("\n" * (step["line"] - 1) + step["code"], step["page"], "exec"), ns)
+        with contextlib.redirect_stdout(Tee(sys.stdout, seen)):
+            exec(compile("\n" * (step["line"] - 1) + step["code"], step["page"], "exec"), ns)
     elif step["kind"] == "shell":
         print(f"$ {step['code']}", flush=True)
-        r = subprocess.run(step["code"], shell=True)
+        r = subprocess.run(step["code"], shell=True, stdout=subprocess.PIPE, text=True)
+        sys.stdout.write(r.stdout)
+        if r.stdout.strip():
+            seen.write(f"$ {step['code']}\n{r.stdout}")
         if r.returncode != 0:
             sys.exit(f"{where}: `{step['code']}` exited {r.returncode}")
     elif step["kind"] == "file":
         os.makedirs(os.path.dirname(step["name"]) or ".", exist_ok=True)
         with open(step["name"], "w") as f:
             f.write(step["code"])
+    if seen.getvalue().strip():
+        key = str(step.get("block", step["line"]))
+        outputs[key] = outputs.get(key, "") + seen.getvalue()
+        with open("outputs.json", "w") as f:
+            json.dump(outputs, f, indent=1)
     print(f"[{where} {step['kind']}: {time.perf_counter() - t0:.1f} s]", flush=True)
 """
 
@@ -91,10 +120,11 @@ def parse(page: Path) -> list[dict[str, object]]:
         i = j + 1
         if info == "python":
             steps.append({"kind": "python", "page": rel, "line": start + 1,
-                          "code": "\n".join(body) + "\n"})
+                          "block": start + 1, "code": "\n".join(body) + "\n"})
         elif info == "console":
             for k, cmd in _commands(body):
-                steps.append({"kind": "shell", "page": rel, "line": start + 1 + k, "code": cmd})
+                steps.append({"kind": "shell", "page": rel, "line": start + 1 + k,
+                              "block": start + 1, "code": cmd})
         elif info.startswith("{code-block}"):
             opts = {}
             while body and body[0].startswith(":"):

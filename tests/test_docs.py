@@ -105,3 +105,15 @@ def test_every_tutorial_is_in_the_index_and_shows_only_its_own_pictures() -> Non
             name = image.rsplit("/", 1)[1]
             # every picture is written by the page's own code or by its screenshot step
             assert name in made or f'"{name}"' in text, f"{page.name}: nothing makes {name}"
+
+
+def test_a_blocks_output_is_shown_under_it(tmp_path: Path) -> None:
+    conf = _load("conf")
+    (tmp_path / "page").mkdir()
+    (tmp_path / "page" / "outputs.json").write_text('{"4": "42\\n", "8": "$ utm x\\nok\\n"}')
+    text = "# P\n\n```python\nprint(42)\n```\n\n```console\n$ utm x\n```\nafter"
+    shown = conf.with_outputs("tutorials/page", text, tmp_path).split("\n")
+    assert shown[shown.index("print(42)") + 2:shown.index("print(42)") + 7] == [
+        "", "````{code-block} text", ":class: tutorial-output", "", "42"]
+    assert shown[-4:] == ["$ utm x", "ok", "````", "after"]
+    assert conf.with_outputs("api/x", text, tmp_path) == text
