@@ -84,6 +84,10 @@ def with_outputs(docname: str, text: str,
 
 
 def _source_read(app: object, docname: str, source: list[str]) -> None:
+    if docname.startswith("tutorials/"):
+        # A new run of the tutorial rebuilds its page.
+        found = HERE / "tutorials" / "_generated" / docname.rpartition("/")[2] / "outputs.json"
+        app.env.note_dependency(str(found))  # type: ignore[attr-defined]
     source[0] = with_outputs(docname, source[0])
 
 

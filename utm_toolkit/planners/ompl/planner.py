@@ -68,7 +68,7 @@ _NO_PLANNER_DATA = frozenset({"BITstar"})
 #: upstream bug): solved in a forked child, a crash is a failed run.
 _CRASH_PRONE = frozenset({"AORRTC"})
 
-INSTALL_HINT = "it is a dependency of utm-toolkit: reinstall it (`pip install 'ompl>=2.0'`)"
+INSTALL_HINT = "it is a dependency of utm-toolkit: reinstall it with `pip install ompl`"
 
 #: Per-solve counters copied into each entry of ``info['levels']``.
 _LEVEL_INFO = ("validity_checks", "motion_checks", "solve_ms", "simplify_ms",
