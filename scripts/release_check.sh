@@ -35,6 +35,19 @@ if grep -iE 'warning' "$tmp/build.log" | grep -viE 'byte-compiling is disabled|i
   echo "release_check: the build printed the warnings above" >&2; exit 1
 fi
 ls "$tmp"/dist/utm_toolkit-*.tar.gz "$tmp"/dist/utm_toolkit-*-py3-none-any.whl
+# Every module and every data file of the source tree is in the wheel (the extension
+# points' READMEs aside: they document the source tree).
+git ls-files utm_toolkit | grep -vE '/README[.]md$' > "$tmp/expected.txt"
+"$BUILD_PY" - "$tmp" <<'EOF'
+import glob, sys, zipfile
+tmp = sys.argv[1]
+have = set(zipfile.ZipFile(glob.glob(f"{tmp}/dist/utm_toolkit-*.whl")[0]).namelist())
+want = [p for p in open(f"{tmp}/expected.txt").read().split() if p]
+missing = [p for p in want if p not in have]
+print(f"wheel: {len(want) - len(missing)}/{len(want)} files of utm_toolkit/")
+if missing:
+    sys.exit(f"release_check: not in the wheel: {missing}")
+EOF
 
 step "fresh venv, pip install of the wheel"
 rm -rf "$venv"
