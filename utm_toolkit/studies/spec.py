@@ -86,6 +86,7 @@ class WorldSpec:
         return load_source(self.source, **dict(self.options))
 
     def to_json(self) -> dict[str, Any]:
+        """The world entry as JSON (source, name, load options)."""
         return {"source": self.source, "name": self.name, **dict(self.options)}
 
 
@@ -106,9 +107,10 @@ class StrategyConfig:
 
 @dataclass(frozen=True)
 class DemandSpec:
-    """How each traffic run's demand is generated (see :func:`~utm_toolkit.traffic.demand.
-    generate_demand`): vertiports placed on free ground with the study's seed (the same
-    network for every repetition), departures drawn with ``seed + run``."""
+    """How each traffic run's demand is generated (see
+    :func:`~utm_toolkit.traffic.demand.generate_demand`): vertiports placed on free ground
+    with the study's seed (the same network for every repetition), departures drawn with
+    ``seed + run``."""
 
     window_s: float = 900.0
     vertiports: int | str = 40  # a number placed on free ground, or a CSV file name,x,y
@@ -117,6 +119,7 @@ class DemandSpec:
     priorities: tuple[tuple[int, float], ...] = ((0, 0.8), (1, 0.15), (2, 0.05))
 
     def to_json(self) -> dict[str, Any]:
+        """The demand settings as JSON."""
         return {"window_s": self.window_s, "vertiports": self.vertiports,
                 "vertiport_spacing_m": self.vertiport_spacing_m, "arrivals": self.arrivals,
                 "priorities": {str(k): v for k, v in self.priorities}}
