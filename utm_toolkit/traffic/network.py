@@ -176,6 +176,8 @@ class CorridorsStrategy(BaseStrategy):
     # ------------------------------------------------------------------ planning
     def plan(self, ctx: TrafficContext, requests: Sequence[FlightRequest]
              ) -> list[FlightOutcome]:
+        """Every request routed on the network at its earliest departure whose intent
+        is disjoint from the accepted ones and whose edges stay within capacity."""
         from ..geometry.network.model import VERTIPORT
         from ..geometry.network.route import alternatives, route_points
         from .pieces import shifted

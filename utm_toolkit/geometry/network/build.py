@@ -575,6 +575,7 @@ def link_pads(net: Network, model: ClearanceModel, pads: Sequence[tuple[str, flo
 
 
 def kind_counts(net: Network) -> dict[str, int]:
+    """Edges of the network by kind (``cruise``, ``transition``, ``vertiport``)."""
     return {k: int((net.kinds == i).sum()) for i, k in enumerate(KINDS)}
 
 

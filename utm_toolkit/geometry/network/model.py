@@ -82,10 +82,12 @@ class Network:
     # ------------------------------------------------------------------ sizes
     @property
     def n_nodes(self) -> int:
+        """Number of nodes."""
         return len(self.node_ids)
 
     @property
     def n_edges(self) -> int:
+        """Number of directed edges."""
         return len(self.edge_ids)
 
     @cached_property
@@ -113,6 +115,7 @@ class Network:
         return self._edge_index[edge_id]
 
     def kind_of(self, e: int) -> str:
+        """The kind of edge ``e`` (``cruise``, ``transition`` or ``vertiport``)."""
         return KINDS[int(self.kinds[e])]
 
     @cached_property
