@@ -22,9 +22,9 @@ Built in:
   choice, detour, en-route hover, level changes) and accepted only if its intent passes the
   exact check; a flight that fits nowhere within the maximum delay is rejected, never
   forced.
-- ``corridors`` (:mod:`.network`): flights on an air-route network, each at the earliest
-  departure whose intent is disjoint from the accepted ones and whose edges stay within
-  their capacity.
+- ``corridors`` (:mod:`utm_toolkit.traffic.network`): flights on an air-route network, each
+  at the earliest departure whose intent is disjoint from the accepted ones and whose edges
+  stay within their capacity.
 """
 
 from __future__ import annotations

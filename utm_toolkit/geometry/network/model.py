@@ -13,7 +13,8 @@ Every edge keeps its clearance model's margin by exact clearance when it is buil
 (:mod:`.build`); ``width_m`` is the corridor around its centreline that keeps the margin too
 (at most twice the edge's exact excess), and ``capacity`` how many drones may be on it at
 once. Nodes have ids (``from``/``to`` of the edges) and positions; a node on the ground is a
-pad. The file format is a GeoJSON FeatureCollection of LineString edges (:mod:`.io`).
+pad. The file format is a GeoJSON FeatureCollection of LineString edges
+(:mod:`utm_toolkit.geometry.network.io`).
 
 :func:`edges_touching` says which edges a volume (a prism) closes; the ``corridors``
 strategy closes the edges that a restricting constraint touches while it is active.
