@@ -31,7 +31,8 @@ def _small_lattices_cached(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def _plan(cache: Path | str, name: str = "astar3d", margin: float = 3.0, seed: int = 3):
     world = generate_city(seed, CityParams(size_m=300))  # a fresh World: nothing in memory
-    p = Problem(START, GOAL, world=world, margin_m=margin)
+    # a budget no loaded machine runs out of: this file tests the cache, not speed
+    p = Problem(START, GOAL, world=world, margin_m=margin, time_budget_s=120.0)
     planner = make_planner(name, cache_dir=str(cache), heuristic="octile")
     return plan(p, planner), planner.prepare(p)
 
