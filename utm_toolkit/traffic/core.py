@@ -312,6 +312,9 @@ class TrafficResult:
     flown_margin_m: float = 0.0
     regulation: Any = field(repr=False, default=None)  # the clearance model's profile
     _intents: list[Any] = field(default_factory=list, repr=False)
+    #: with constraints: the placed set planned against and the actions (``events.jsonl``)
+    constraints: Any = field(repr=False, default=None)
+    events: tuple[Any, ...] = field(repr=False, default=())
 
     @property
     def accepted(self) -> tuple[FlightOutcome, ...]:
@@ -349,6 +352,10 @@ class TrafficResult:
         write_flights_csv(self, out / "flights.csv", flight)
         write_trajectories_csv(self, out / "trajectories.csv")
         self.intents().write(out)
+        if self.constraints is not None:
+            atomic_write(out / "events.jsonl", "".join(
+                json.dumps(_jsonable(e.to_json()), allow_nan=False) + "\n"
+                for e in self.events), "events.jsonl")
         if flight is not None:
             flight.write_csv(out / "flown.csv")
         atomic_write(out / "metrics.json", json.dumps(_jsonable(self.metrics), indent=1,
@@ -484,6 +491,8 @@ def plan_traffic(
     pad_dwell_s: float | None = None,
     epoch: Any = None,
     georef: Any = None,
+    constraints: Any = None,
+    notify_latency_s: float = 5.0,
 ) -> TrafficResult:
     """Plan many flights with one strategy.
 
@@ -546,6 +555,12 @@ def plan_traffic(
     intents
         Also build the operational intents and count the flight pairs whose intents
         intersect (``intent_conflict_pairs``).
+    constraints
+        A :class:`~utm_toolkit.geometry.constraints.ConstraintSet` or a constraints file
+        (its seconds from ``epoch``): the day changes as they are published (see
+        :mod:`.dynamic`); the result has the ``events`` and the metrics add the constraints'.
+    notify_latency_s
+        How long (s) after its publication a constraint reaches the operators.
 
     Raises
     ------
@@ -589,6 +604,10 @@ def plan_traffic(
     from .intents import parse_epoch
 
     epoch_t = parse_epoch(epoch)
+    latency = float(notify_latency_s)
+    if not math.isfinite(latency) or not 0 <= latency <= 3600:
+        raise InputError(f"notification latency {notify_latency_s!r} must be a number of "
+                         "seconds in [0, 3600]")
     strat = make_strategy(strategy, **dict(strategy_options or {}))
     if isinstance(world, str):
         from ..geometry.loaders import load_world
@@ -612,6 +631,13 @@ def plan_traffic(
     # every accepted flight's intent, where its strategy did not make it
     outcomes = [o if not o.accepted or o.pieces is not None or o.plan is None
                 else dataclasses.replace(o, pieces=ctx.pieces(o.plan)) for o in outcomes]
+    day = None
+    if constraints is not None:
+        from .dynamic import run_day
+
+        day = run_day(ctx, outcomes, strat, _placed_constraints(constraints, world, epoch),
+                      latency, dem)
+        outcomes = day.outcomes
     acc = [o for o in outcomes if o.accepted]
     t_det = time.perf_counter()
     report = detect_conflicts(Trajectories.from_rows(
@@ -630,14 +656,30 @@ def plan_traffic(
                        time.perf_counter() - t_start, strat, allow, world, dem, margin_m)
     if envelope is not None:
         metrics["envelope"] = envelope.to_json()
+    if day is not None:
+        from .dynamic import constraint_intrusions
+
+        metrics.update(day.metrics)
+        metrics["constraint_intrusions"] = len(constraint_intrusions(
+            day.constraints, latency, {o.request.flight_id: (o.t, o.xyz) for o in acc}))
     result = TrafficResult(strategy, H, V, m, tuple(outcomes), report, unmanaged, metrics,
                            world, ctx.lattice.levels, (float(allow[0]), float(allow[1])),
                            dwell, epoch_t, georef if georef is not None else
                            getattr(world, "georef", None), float(margin_m),
-                           ctx.model.profile)
+                           ctx.model.profile, constraints=day.constraints if day else None,
+                           events=tuple(day.events) if day else ())
     if intents:
         metrics.update(intent_metrics(result))
     return result
+
+
+def _placed_constraints(constraints: Any, world: Any, epoch: Any) -> Any:
+    """A constraint set placed in ``world`` (a file read with the traffic's ``epoch``)."""
+    from ..geometry.constraints import ConstraintSet, read_constraints
+
+    if isinstance(constraints, ConstraintSet):
+        return constraints if constraints.placed else constraints.place(world)
+    return read_constraints(constraints, world=world, epoch=epoch)
 
 
 def intent_metrics(result: TrafficResult) -> dict[str, Any]:

@@ -56,10 +56,14 @@ class SearchStats:
 
 def plan_sipp(corr: Corridor, res: Reservations, request_s: float, latest_departure_s: float,
               latest_arrival_s: float, solo: tuple[int, int], actions: Actions = Actions(),
-              max_expansions: int = 20000) -> tuple[TimedPlan | None, SearchStats]:
+              max_expansions: int = 20000, airborne: int | None = None
+              ) -> tuple[TimedPlan | None, SearchStats]:
     """The earliest-arriving conflict-free plan through ``corr`` (None if there is none
     before ``latest_arrival_s``). ``solo`` is the (route, level) flown without coordination;
-    without ``level_choice``/``detour`` the search keeps to that level/route."""
+    without ``level_choice``/``detour`` the search keeps to that level/route. With
+    ``airborne`` (a level index) the drone is already at rest above the corridor's start at
+    that level at ``request_s`` (a re-route in the air): no take-off, and the plan starts
+    with its first horizontal leg."""
     nL = corr.lattice.n_levels
     stats = SearchStats()
     routes = range(len(corr.options)) if actions.detour else [solo[0]]
@@ -102,8 +106,19 @@ def plan_sipp(corr: Corridor, res: Reservations, request_s: float, latest_depart
     heap: list[tuple[float, float, int, tuple[int, int, bool]]] = []
     counter = 0
     start = (GROUND, 0, True)
-    best[start] = request_s
-    heapq.heappush(heap, (request_s, 0.0, counter, start))
+    if airborne is None:
+        best[start] = request_s
+        heapq.heappush(heap, (request_s, 0.0, counter, start))
+    else:
+        for r in routes:
+            n0 = node(r, 0, airborne)
+            for j, (a, b) in enumerate(safe(n0)):
+                if a <= request_s + 1e-9 and request_s <= b:
+                    st0 = (n0, j, False)
+                    best[st0] = request_s
+                    counter += 1
+                    heapq.heappush(heap, (request_s + h(r, 0, airborne), -request_s,
+                                          counter, st0))
     goal_state: tuple[int, int, bool] | None = None
 
     def relax(src: tuple[int, int, bool], g: float, wait_end: float, leg: Leg, target: int,
@@ -202,7 +217,7 @@ def plan_sipp(corr: Corridor, res: Reservations, request_s: float, latest_depart
         return None, stats
     moves: list[tuple[Leg, float]] = []
     s = goal_state
-    while s != start:
+    while s in parent:
         prev, leg, tau = parent[s]
         moves.append((leg, tau))
         s = prev
