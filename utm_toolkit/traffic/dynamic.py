@@ -61,7 +61,8 @@ DIVERT_CANDIDATES = 4
 #: Owners of constraint pieces in :meth:`DayReservations.conflicts` start here.
 ZONE_OWNER = 1 << 40
 #: Actions recorded in ``events.jsonl``.
-ACTIONS = ("planned", "replanned", "rerouted", "held", "diverted", "rejected", "unresolved")
+ACTIONS = ("planned", "replanned", "rerouted", "held", "diverted", "landed", "rejected",
+           "unresolved")
 
 
 @dataclass(frozen=True)
@@ -443,6 +444,10 @@ class _Day:
             self.finders.append(RouteFinder(lat, ctx.model))
         for k, _ in affected:
             self.res.remove(k)
+            o = self.out[k]
+            if self.separates and o.departure_s < t_n and o.pieces is not None:
+                # what an airborne flight is committed to stays reserved while others replan
+                self.res.add(self.committed(k, t_n), k)
 
         def order(item: tuple[int, str]) -> tuple[bool, int, float, str]:
             o = self.out[item[0]]
@@ -463,6 +468,7 @@ class _Day:
                 added_delay += new.arrival_s - old.arrival_s
                 added_m += new.length_m - old.length_m
             if new.accepted and new.pieces is not None and self.separates:
+                self.res.remove(k)
                 self.res.add(new.pieces, k)
             self.events.append(Event(t_n, old.request.flight_id, cid, action, detail))
         self.pubs.append({
@@ -522,8 +528,55 @@ class _Day:
         return self.res.zones.conflicts(pieces) >= 0
 
     # ------------------------------------------------------------------ in the air
-    def reroute(self, k: int, t_n: float) -> tuple[FlightOutcome, str, dict[str, Any]]:
+    def prefixes(self, k: int, t_n: float) -> list[tuple[list[Leg], list[float]]]:
+        """The ways an airborne flight can come to rest after ``t_n``: its current leg to
+        its end, and braking along it at once (when it is not already stopping); the one
+        ending away from the known volumes first. Empty while it is landing."""
         from .profile import TimedPlan
+
+        plan = self.out[k].plan
+        assert plan is not None
+        legs, starts = list(plan.legs), list(plan.starts)
+        i = max(j for j in range(len(legs)) if starts[j] <= t_n)
+        moving = starts[i] + legs[i].duration > t_n
+        if i == len(legs) - 1 and moving:
+            return []
+        out = [(legs[: i + 1], starts[: i + 1])]
+        if moving and not legs[i].vertical:
+            cut = braked(legs[i], t_n - starts[i])
+            if cut is not None:
+                out.append((legs[:i] + [cut], starts[: i + 1]))
+                full = TimedPlan(tuple(out[0][0]), tuple(out[0][1]))
+                end = full.arrival_s
+                if self._intrudes(full, t_n) or len(self.res.zones.unsafe_at(
+                        legs[i].points[-1], end, end + self.ctx.max_delay_s)):
+                    out.reverse()
+        return out
+
+    def committed(self, k: int, t_n: float) -> np.ndarray:
+        """The pieces an airborne flight may still fly before it can rest (every prefix's,
+        after ``t_n``, each rest held to the latest prefix's end)."""
+        from .profile import TimedPlan
+
+        parts = []
+        pre = self.prefixes(k, t_n)
+        if not pre:  # landing: the rest of its plan
+            o = self.out[k]
+            assert o.pieces is not None
+            return o.pieces[o.pieces[:, T1] > t_n]
+        end = max(s[-1] + g[-1].duration for g, s in pre)
+        for legs, starts in pre:
+            plan = TimedPlan(tuple(legs), tuple(starts))
+            P = self.ctx.pieces(plan)
+            parts.append(P[P[:, T1] > t_n])
+            if plan.arrival_s < end:
+                from .pieces import rest_pieces
+
+                parts.append(rest_pieces(legs[-1].points[-1], plan.arrival_s, end,
+                                         self.ctx.shape))
+        return np.concatenate(parts)
+
+    def reroute(self, k: int, t_n: float) -> tuple[FlightOutcome, str, dict[str, Any]]:
         from .sipp import plan_sipp
 
         ctx = self.ctx
@@ -532,63 +585,107 @@ class _Day:
         req = old.request
         plan = old.plan
         assert plan is not None
-        legs, starts = list(plan.legs), list(plan.starts)
-        i = max(j for j in range(len(legs)) if starts[j] <= t_n)
-        if i == len(legs) - 1 and starts[i] + legs[i].duration > t_n:
-            # landing already: nothing else can be done
+        self.res.remove(k)  # what it was committed to (reserved while others replanned)
+        pre = self.prefixes(k, t_n)
+        if not pre:
             self._readd(k, old)
             return old, "unresolved", {"reason": "landing when notified"}
-        prefix_legs, prefix_starts = legs[: i + 1], starts[: i + 1]
-        if starts[i] + legs[i].duration > t_n and not legs[i].vertical:
-            cut = braked(legs[i], t_n - starts[i])
-            if cut is not None and self._intrudes(TimedPlan(tuple(prefix_legs),
-                                                            tuple(prefix_starts)), t_n):
-                prefix_legs[-1] = cut
-        t_c = max(t_n, prefix_starts[-1] + prefix_legs[-1].duration)
-        rest = prefix_legs[-1].points[-1]
-        lv = np.asarray(ctx.lattice.levels, float)
-        L = int(np.argmin(np.abs(lv - rest[2])))
-        if abs(lv[L] - rest[2]) > 1e-6:
-            self._readd(k, old)
-            return old, "unresolved", {"reason": "not at rest on a level when notified"}
-        corr0, solo = ctx.solo(req)
-        assert solo is not None
         remaining = plan.arrival_s - t_n
-        tries: list[tuple[str, Sequence[float], float]] = [
-            ("rerouted", req.goal, old.arrival_s + ctx.max_delay_s)]
-        tries += [("diverted", p, t_c + 4.0 * remaining + ctx.max_delay_s)
-                  for p in self._near_ports(rest, req.goal)]
-        tries.append(("held", req.goal, self.horizon))
-        for action, dest, latest in tries:
-            corr = air_corridor(ctx, self.finders if action != "held" else self.finders[:1],
-                                rest[:2], dest, L)
-            if corr is None:
+        lv = np.asarray(ctx.lattice.levels, float)
+        for prefix_legs, prefix_starts in pre:
+            t_c = max(t_n, prefix_starts[-1] + prefix_legs[-1].duration)
+            rest = prefix_legs[-1].points[-1]
+            L = int(np.argmin(np.abs(lv - rest[2])))
+            if abs(lv[L] - rest[2]) > 1e-6:
                 continue
-            tail, _ = plan_sipp(corr, self.res, t_c, t_c, latest, (0, L), self.actions,
-                                self.max_exp, airborne=L)
-            if tail is None:
-                continue
-            full = TimedPlan(tuple(prefix_legs) + tail.legs, tuple(prefix_starts) + tail.starts)
-            pieces = ctx.pieces(full)
-            if self.conflict(pieces[pieces[:, T1] > t_n]):
-                continue
-            new = ctx.accept(req, corr0, full, solo, t0, how=action, pieces=pieces)
-            if not new.accepted:
-                continue
-            if action == "rerouted" and tail.hover_s > 1e-6:
-                action = "held"
-            detail: dict[str, Any] = {"at": [float(v) for v in rest], "arrival_s":
-                                      new.arrival_s}
-            if action == "diverted":
-                detail["vertiport"] = [float(dest[0]), float(dest[1])]
-                new = dataclasses.replace(new, reason=f"diverted to ({dest[0]:.1f}, "
-                                          f"{dest[1]:.1f})")
-            return new, action, detail
+            tries: list[tuple[str, Sequence[float], float]] = [
+                ("rerouted", req.goal, old.arrival_s + ctx.max_delay_s)]
+            tries += [("diverted", p, t_c + 4.0 * remaining + ctx.max_delay_s)
+                      for p in self._near_ports(rest, req.goal)]
+            tries.append(("held", req.goal, self.horizon))
+            for action, dest, latest in tries:
+                corr = air_corridor(ctx, self.finders, rest[:2], dest, L)
+                if corr is None:
+                    continue
+                tail, _ = plan_sipp(corr, self.res, t_c, t_c, latest, (0, L), self.actions,
+                                    self.max_exp, airborne=L)
+                if tail is None:
+                    continue
+                found = self._finish(k, prefix_legs, prefix_starts, tail, t_n, action, t0)
+                if found is None:
+                    continue
+                new, action = found
+                detail: dict[str, Any] = {"at": [float(v) for v in rest], "arrival_s":
+                                          new.arrival_s}
+                if action == "diverted":
+                    detail["vertiport"] = [float(dest[0]), float(dest[1])]
+                    new = dataclasses.replace(new, reason=f"diverted to ({dest[0]:.1f}, "
+                                              f"{dest[1]:.1f})")
+                return new, action, detail
+            tail = self._land_here(rest, t_c)
+            if tail is not None:
+                found = self._finish(k, prefix_legs, prefix_starts, tail, t_n, "landed", t0)
+                if found is not None:
+                    new = dataclasses.replace(found[0], reason=f"landed at ({rest[0]:.1f}, "
+                                              f"{rest[1]:.1f})")
+                    return new, "landed", {"at": [float(v) for v in rest],
+                                           "arrival_s": new.arrival_s}
         self._readd(k, old)
-        return old, "unresolved", {"reason": "no re-route, hold or diversion fits"}
+        return old, "unresolved", {"reason": "no re-route, hold, diversion or landing fits"}
+
+    def _finish(self, k: int, prefix_legs: list[Leg], prefix_starts: list[float],
+                tail: TimedPlan, t_n: float, action: str, t0: float
+                ) -> tuple[FlightOutcome, str] | None:
+        """The flight's prefix then ``tail``, accepted (certified, its intent free after
+        ``t_n``), and the action it amounts to; None when it fails."""
+        from .profile import TimedPlan
+
+        ctx = self.ctx
+        old = self.out[k]
+        corr0, solo = ctx.solo(old.request)
+        assert solo is not None
+        full = TimedPlan(tuple(prefix_legs) + tail.legs, tuple(prefix_starts) + tail.starts)
+        pieces = ctx.pieces(full)
+        if self.conflict(pieces[pieces[:, T1] > t_n]):
+            return None
+        new = ctx.accept(old.request, corr0, full, solo, t0, how=action, pieces=pieces)
+        if not new.accepted:
+            return None
+        if action == "rerouted" and tail.hover_s > 1e-6:
+            action = "held"
+        return new, action
+
+    def _land_here(self, at: np.ndarray, t_c: float) -> TimedPlan | None:
+        """Landing straight down from ``at`` (its column certified: the point's own cell is
+        its terminal), at the earliest time after ``t_c`` its intent and the hover before it
+        are free, within the maximum delay; None."""
+        from ._sipp_kernels import earliest_free
+        from .pieces import leg_pieces, rest_pieces
+        from .profile import TimedPlan, single_leg
+
+        ctx = self.ctx
+        per, _ = ctx.finder.pad(float(at[0]), float(at[1]))
+        L = int(np.argmin(np.abs(np.asarray(ctx.lattice.levels) - at[2])))
+        term = per[L]
+        if term is None or math.hypot(term.attach[0] - at[0], term.attach[1] - at[1]) > 1e-6:
+            return None
+        leg = single_leg(np.array([at, [at[0], at[1], 0.0]]), ctx.speeds)
+        P = leg_pieces(leg, ctx.linearisation_m, ctx.shape)
+        if ctx.pad_dwell_s > 0:
+            P = np.concatenate([P, rest_pieces(leg.points[-1], leg.duration,
+                                               leg.duration + ctx.pad_dwell_s, ctx.shape)])
+        hi = t_c + ctx.max_delay_s
+        res = self.res if self.separates else self.res.zones
+        tau = earliest_free(res.bad_departures(P, t_c, hi), t_c, hi)
+        if not math.isfinite(tau):
+            return None
+        if tau > t_c + 1e-9 and len(res.unsafe_at(at, t_c, tau)):
+            return None
+        return TimedPlan((leg,), (float(tau),))
 
     def _readd(self, k: int, o: FlightOutcome) -> None:
         if self.separates and o.pieces is not None:
+            self.res.remove(k)
             self.res.add(o.pieces, k)
 
     def _intrudes(self, plan: TimedPlan, t_n: float) -> bool:
@@ -630,6 +727,7 @@ def run_day(ctx: TrafficContext, outcomes: Sequence[FlightOutcome], strat: Any,
         "flights_rerouted": counts["rerouted"],
         "flights_held": counts["held"],
         "flights_diverted": counts["diverted"],
+        "flights_landed": counts["landed"],
         "flights_rejected_by_constraint": counts["rejected"],
         "flights_unresolved": counts["unresolved"],
         "constraint_added_delay_s": sum(p["added_delay_s"] for p in pubs),
