@@ -295,10 +295,13 @@ def air_route(finder: Any, xy: Sequence[float], goal: Sequence[float], L: int) -
 
 
 def air_corridor(ctx: TrafficContext, finders: Sequence[Any], xy: Sequence[float],
-                 goal: Sequence[float], L: int) -> Corridor | None:
+                 goal: Sequence[float], L: int, via: Sequence[float] | None = None
+                 ) -> Corridor | None:
     """A corridor from the point ``xy`` at level ``L`` (in the air, at rest) to the pad
     ``goal``: one route per finder (duplicates dropped), each leg's validity on every
-    level of its finder's lattice; None without a route."""
+    level of its finder's lattice; None without a route. With ``via``, every route first
+    flies straight to that point (its validity then on the traffic's own lattice, the
+    first segment exactly where the lattice refuses it)."""
     from .corridor import Corridor, RouteOption, _changes, _legs_valid
     from .profile import legs_of
 
@@ -306,19 +309,25 @@ def air_corridor(ctx: TrafficContext, finders: Sequence[Any], xy: Sequence[float
     seen: list[np.ndarray] = []
     landing_ok = np.zeros(ctx.lattice.n_levels, dtype=bool)
     for finder in finders:
-        route = air_route(finder, xy, goal, L)
+        route = air_route(finder, xy if via is None else via, goal, L)
         if route is None:
             continue
         landing_ok[finder.pad_levels(float(goal[0]), float(goal[1]))] = True
-        xy2 = route.points[:-1, :2]
+        points = route.points
+        if via is not None:
+            points = np.vstack([[float(xy[0]), float(xy[1]), route.points[0, 2]], points])
+        xy2 = points[:-1, :2]
         if any(len(s) == len(xy2) and np.allclose(s, xy2, atol=1e-9) for s in seen):
             continue
         seen.append(xy2)
-        legs = legs_of(route.points, ctx.speeds)[:-1]
+        legs = legs_of(points, ctx.speeds)[:-1]
         legs2d = [(leg.points[:, :2].copy(), leg.cum.copy(), leg.v, leg.a, leg.duration)
                   for leg in legs]
-        valid = _legs_valid(finder, legs2d)
-        valid[:, L] = True
+        valid = _legs_valid(finder if via is None else ctx.finder, legs2d)
+        if via is None:
+            valid[:, L] = True
+        elif not valid[:, L].all():
+            continue
         corners = np.vstack([legs2d[0][0][0]] + [leg[0][-1] for leg in legs2d])
         options.append(RouteOption(L, legs2d, valid, corners, _changes(finder.lat, corners)))
     if not options:
@@ -603,8 +612,10 @@ class _Day:
             tries += [("diverted", p, t_c + 4.0 * remaining + ctx.max_delay_s)
                       for p in self._near_ports(rest, req.goal)]
             tries.append(("held", req.goal, self.horizon))
-            for action, dest, latest in tries:
-                corr = air_corridor(ctx, self.finders, rest[:2], dest, L)
+            tries = [(a, d, t, None) for a, d, t in tries] + [
+                (a, d, t, e) for e in self._exits(rest) for a, d, t in tries[:-1]]
+            for action, dest, latest, via in tries:
+                corr = air_corridor(ctx, self.finders, rest[:2], dest, L, via)
                 if corr is None:
                     continue
                 tail, _ = plan_sipp(corr, self.res, t_c, t_c, latest, (0, L), self.actions,
@@ -617,6 +628,8 @@ class _Day:
                 new, action = found
                 detail: dict[str, Any] = {"at": [float(v) for v in rest], "arrival_s":
                                           new.arrival_s}
+                if via is not None:
+                    detail["exit"] = [float(v) for v in via]
                 if action == "diverted":
                     detail["vertiport"] = [float(dest[0]), float(dest[1])]
                     new = dataclasses.replace(new, reason=f"diverted to ({dest[0]:.1f}, "
@@ -682,6 +695,36 @@ class _Day:
         if tau > t_c + 1e-9 and len(res.unsafe_at(at, t_c, tau)):
             return None
         return TimedPlan((leg,), (float(tau),))
+
+    def _exits(self, at: np.ndarray) -> list[tuple[float, float]]:
+        """Points just outside the masked ring of the known volumes near ``at`` (m), straight
+        out along eight headings, inside the world, nearest first: the ways out of a volume
+        that will be active soon."""
+        import shapely
+
+        ctx = self.ctx
+        grow = 2.0 * ctx.shape.reach + 2.0 * ctx.lattice.resolution
+        p = shapely.Point(float(at[0]), float(at[1]))
+        near = [self.rcs.volume(r).geometry.buffer(grow) for r in self.known
+                if at[2] < self.rcs.volume(r).upper_m + ctx.shape.buffer_v]
+        near = [g for g in near if g.contains(p)]
+        if not near:
+            return []
+        ring = shapely.union_all(near)
+        xmin, ymin, _, xmax, ymax, _ = ctx.world.bounds
+        out = []
+        for a in np.arange(8) * (math.pi / 4):
+            d = np.array([math.cos(a), math.sin(a)])
+            far = np.asarray(at[:2], float) + d * 1e4
+            cut = shapely.LineString([at[:2], far]).intersection(ring.boundary)
+            pts = [np.asarray(q.coords[0]) for q in getattr(cut, "geoms", [cut])
+                   if not q.is_empty and q.geom_type == "Point"]
+            if not pts:
+                continue
+            e = min(pts, key=lambda q: float(np.hypot(*(q - at[:2])))) + d * ctx.lattice.resolution
+            if xmin < e[0] < xmax and ymin < e[1] < ymax:
+                out.append((float(np.hypot(*(e - at[:2]))), (float(e[0]), float(e[1]))))
+        return [e for _, e in sorted(out)]
 
     def _readd(self, k: int, o: FlightOutcome) -> None:
         if self.separates and o.pieces is not None:
