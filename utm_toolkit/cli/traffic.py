@@ -79,6 +79,15 @@ def add(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--envelope", metavar="FILE",
                    help="the envelope file to plan with (utm vehicle envelope --out); "
                         "default: measured for --wind (cached)")
+    s.add_argument("--constraints", metavar="FILE",
+                   help="airspace constraints published during the day (ED-269, F3548, "
+                        "GeoJSON with times, utm-constraints/1; seconds from --epoch): each "
+                        "flight planned against those known at 0, every affected flight "
+                        "replanned, re-routed, held, diverted or rejected at each later "
+                        "publication; --out adds events.jsonl")
+    s.add_argument("--notify-latency", type=float, default=5.0, metavar="S",
+                   help="how long after its publication a constraint reaches the operators "
+                        "(s, default 5, F3548's)")
     o = p.add_argument_group("output")
     o.add_argument("--out", metavar="DIR", help="write the result files into DIR")
     o.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
@@ -191,6 +200,13 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
 
         envelopes = read_envelopes(args.envelope)
     world = load_world(args.world)
+    constraints = None
+    if args.constraints is not None:
+        from ..geometry.constraints import read_constraints
+
+        constraints = read_constraints(args.constraints, world=world, epoch=args.epoch)
+        for note in constraints.warnings:
+            print(f"utm traffic: {args.constraints}: {note}", file=sys.stderr)
     if args.regulation is not None:
         from ..traffic.lattice import traffic_model
 
@@ -224,7 +240,8 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
                           vehicle=args.vehicle, cruise_speed_m_s=args.cruise_speed,
                           resolution_m=args.resolution, regulation=args.regulation,
                           tracking_allowance_m=args.allowance, strategy_options=opts,
-                          envelope=envelope, epoch=args.epoch, georef=georef)
+                          envelope=envelope, epoch=args.epoch, georef=georef,
+                          constraints=constraints, notify_latency_s=args.notify_latency)
     metrics = dict(result.metrics)
     flight = None
     if args.fly:
@@ -234,6 +251,13 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
                              sensor_noise=noise, seed=args.fly_seed)
         metrics.update(flight.metrics())
         result.metrics.update(flight.metrics())
+        if constraints is not None:
+            from ..traffic.dynamic import constraint_intrusions
+
+            n = len(constraint_intrusions(result.constraints, args.notify_latency,
+                                          dict(flight.tracks)))
+            metrics["flown_constraint_intrusions"] = n
+            result.metrics["flown_constraint_intrusions"] = n
     if args.out is not None:
         out = result.write(args.out, flight)
         if demand.vertiports:
@@ -250,8 +274,9 @@ def _cmd_traffic(args: argparse.Namespace) -> int:
         print(format_metrics(metrics))
         if args.out:
             flown = ", flown.csv" if flight is not None else ""
+            events = ", events.jsonl" if constraints is not None else ""
             print(f"wrote            {Path(args.out) / 'flights.csv'}, trajectories.csv, "
-                  f"intents.json, intents_local.json, metrics.json{flown}")
+                  f"intents.json, intents_local.json, metrics.json{flown}{events}")
         if args.png:
             print(f"wrote            {args.png}")
     if args.view or args.html:
@@ -311,6 +336,7 @@ def _check_numbers_and_outputs(args: argparse.Namespace) -> None:
         _priorities(args.priorities)
     check_arg(args, "margin", 0.0, MAX_MARGIN_M, unit="m")
     check_arg(args, "max_delay", 0.0, MAX_DURATION_S, unit="s")
+    check_arg(args, "notify_latency", 0.0, 3600.0, unit="s")
     check_arg(args, "cruise_speed", MIN_CRUISE_SPEED_M_S, 100.0, unit="m/s")
     check_arg(args, "resolution", 0.0, MAX_RESOLUTION_M, unit="m (0: automatic)")
     if args.resolution and args.resolution < MIN_RESOLUTION_M:
@@ -404,6 +430,16 @@ def format_metrics(m: dict[str, Any]) -> str:
                      f"{m['margin_m']:.2f} m, planned {m['planning_separation_m'][0]:.1f} m / "
                      f"{m['planning_separation_m'][1]:.1f} m apart, pads held "
                      f"{m['pad_dwell_s']:.1f} s, cruise {e['cruise_speed_m_s']:.2f} m/s")
+    if "flights_affected" in m:
+        lines.append(
+            f"constraints      {m['constraints']} in {m['constraints_file'] or 'the set'}, "
+            f"{len(m['publications'])} publications: {m['flights_affected']} flights "
+            f"affected, {m['flights_replanned']} replanned, {m['flights_rerouted']} "
+            f"re-routed, {m['flights_held']} held, {m['flights_diverted']} diverted, "
+            f"{m['flights_landed']} landed, {m['flights_rejected_by_constraint']} rejected, "
+            f"{m['flights_unresolved']} unresolved; intrusions "
+            f"{m['constraint_intrusions']}; replanning max "
+            f"{f(m['replanning_time_max_s'], ' s', 2)} per publication")
     for reason, n in m.get("rejected_reasons", {}).items():
         lines.append(f"rejected         {n} x {reason}")
     if "flown_flights" in m:

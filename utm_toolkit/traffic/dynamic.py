@@ -49,7 +49,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.freespace import Lattice
     from .core import FlightOutcome, TrafficContext
     from .corridor import Corridor
-    from .demand import Demand, FlightRequest
+    from .demand import Demand
     from .profile import Leg, TimedPlan
 
 #: Default notification latency (s): F3548's time for a USS to notify its operators.
@@ -206,9 +206,9 @@ def intent_meets(cs: ConstraintSet, refs: Sequence[VolumeRef], pieces: np.ndarra
             continue
         if tracks is None:
             tracks = shapely.linestrings(np.stack([P[:, [AX, AY]], P[:, [BX, BY]]], axis=1))
-        s = v.shape
-        if s is not None and s.center is not None:  # the circle itself, not its polygon
-            d = shapely.distance(tracks[m], shapely.Point(s.center)) - s.radius_m
+        out = v.shape
+        if out is not None and out.center is not None:  # the circle itself, not a polygon
+            d = shapely.distance(tracks[m], shapely.Point(out.center)) - out.radius_m
         else:
             d = shapely.distance(tracks[m], v.geometry)
         if bool(np.any(d < shape.buffer_h)):
@@ -244,12 +244,12 @@ def masked_lattice(lat: Lattice, cs: ConstraintSet, refs: Sequence[VolumeRef], g
         ys = oy + (np.arange(iy0, iy1) + 0.5) * r
         X, Y = np.meshgrid(xs, ys)
         inside = shapely.contains_xy(g, X, Y)
-        for L in on:
-            blocked[L, iy0:iy1, ix0:ix1] |= inside.astype(blocked.dtype)
+        for lv in on.tolist():
+            blocked[lv, iy0:iy1, ix0:ix1] |= inside.astype(blocked.dtype)
         if between.size:
-            for L in range(lat.n_levels - 1):
-                if L in on or L + 1 in on:
-                    between[L, iy0:iy1, ix0:ix1] |= inside.astype(between.dtype)
+            for lv in range(lat.n_levels - 1):
+                if lv in on or lv + 1 in on:
+                    between[lv, iy0:iy1, ix0:ix1] |= inside.astype(between.dtype)
     return dataclasses.replace(lat, blocked=blocked, between=between)
 
 
@@ -356,7 +356,7 @@ def braked(leg: Leg, tau: float) -> Leg | None:
         v_now = v
         L = float(leg.arc(np.array([tau]))[0]) + v * v / (2.0 * a)
         dur = L / v + v / a
-    if L >= leg.length - 1e-6 or L <= 1e-6:
+    if not 1e-6 < L < leg.length - 1e-6:
         return None
     cum = leg.cum
     k = int(np.searchsorted(cum, L, side="left"))
@@ -419,7 +419,7 @@ class _Day:
             t = 0.0 if c.published_s <= 0 else min(c.published_s + self.latency, MAX_INSTANT_S)
             by_time.setdefault(t, []).append(i)
         self.rcs = restricting
-        for k, o in enumerate(self.out):
+        for o in self.out:
             self.events.append(Event(0.0, o.request.flight_id, None,
                                      "planned" if o.accepted else "rejected",
                                      {} if o.accepted else {"reason": o.reason}))
@@ -607,13 +607,14 @@ class _Day:
             L = int(np.argmin(np.abs(lv - rest[2])))
             if abs(lv[L] - rest[2]) > 1e-6:
                 continue
-            tries: list[tuple[str, Sequence[float], float]] = [
+            plain: list[tuple[str, Sequence[float], float]] = [
                 ("rerouted", req.goal, old.arrival_s + ctx.max_delay_s)]
-            tries += [("diverted", p, t_c + 4.0 * remaining + ctx.max_delay_s)
+            plain += [("diverted", p, t_c + 4.0 * remaining + ctx.max_delay_s)
                       for p in self._near_ports(rest, req.goal)]
-            tries.append(("held", req.goal, self.horizon))
-            tries = [(a, d, t, None) for a, d, t in tries] + [
-                (a, d, t, e) for e in self._exits(rest) for a, d, t in tries[:-1]]
+            plain.append(("held", req.goal, self.horizon))
+            tries: list[tuple[str, Sequence[float], float, tuple[float, float] | None]] = [
+                (a, d, t, None) for a, d, t in plain]
+            tries += [(a, d, t, e) for e in self._exits(rest) for a, d, t in plain[:-1]]
             for action, dest, latest, via in tries:
                 corr = air_corridor(ctx, self.finders, rest[:2], dest, L, via)
                 if corr is None:

@@ -173,6 +173,8 @@ def traffic_scene(result: Any, flight: Any = None, *, intents: int | Sequence[st
                 visibility(path, lo, max(hi, lo + 2.0))
                 k += 1
     _add_intents(c, result, intents, visibility)
+    if getattr(result, "constraints", None) is not None:
+        _add_constraints(c, result, clip, t_all)
     # every clip must last as long as the longest, or each would loop on its own period
     t_stop = max((tr.frames[-1] for cl in anim.clips.values() for tr in cl.tracks.values()),
                  default=0.0)
@@ -192,6 +194,34 @@ def traffic_scene(result: Any, flight: Any = None, *, intents: int | Sequence[st
                      f"({max(t_all) / sp:.0f} s of playback)")
     return dataclasses.replace(base, commands=base.commands + tuple(c.blobs),
                                paths=base.paths + tuple(c.paths), notes=tuple(notes))
+
+
+def _add_constraints(c: _Commands, result: Any, clip: Any, t_all: list[float]) -> None:
+    """The constraint volumes, each shown from its publication while active
+    (:func:`utm_toolkit.viz.constraint_meshes`), within the traffic's day."""
+    import meshcat.geometry as g
+    from meshcat.commands import SetObject
+
+    from ..viz import constraint_meshes
+
+    t_end = max(t_all, default=0.0) + 1.0
+    ceiling = float(result.world.bounds[5]) if result.world is not None else None
+    for m in constraint_meshes(result.constraints, 0.0, t_end, ceiling):
+        if not m.visible:
+            continue
+        path = "/traffic" + m.path
+        geom = g.TriangularMeshGeometry(np.asarray(m.vertices, np.float32),
+                                        np.asarray(m.faces, np.uint32))
+        c.send(SetObject(geom, g.MeshLambertMaterial(color=_hex(m.rgb), opacity=m.opacity,
+                                                     transparent=True), c.path(path)))
+        c.paths.append(path)
+        cl = clip(path)
+        eps = 1e-3
+        keys = [(0.0, 0.0)]
+        for a, b in m.visible:
+            keys += [(max(0.0, a - eps), 0.0), (a, 1.0), (b, 1.0), (b + eps, 0.0)]
+        for t, sc in sorted(keys):
+            cl.set_property(float(t), "scale", "vector3", [sc, sc, sc])
 
 
 def _node(fid: str) -> str:
