@@ -14,6 +14,7 @@ import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from .spec import PlannerStudy, TrafficStudy
@@ -55,13 +56,17 @@ class TrafficCell:
     separation: tuple[float, float]
     flights: int
     regulation: str | None = None
+    constraints: str | None = None
+    publish_shift_s: float = 0.0
 
     @property
     def label(self) -> str:
         reg = f" regulation={self.regulation}" if self.regulation else ""
+        day = "" if self.constraints is None else (
+            f" constraints={Path(self.constraints).name} shift={self.publish_shift_s:g}")
         return (f"{self.world_name} margin={self.margin_m:g}{reg} "
                 f"separation={self.separation[0]:g},{self.separation[1]:g} "
-                f"flights={self.flights}")
+                f"flights={self.flights}{day}")
 
 
 @dataclass(frozen=True)
@@ -164,9 +169,10 @@ def planner_cells(study: PlannerStudy, sources: Sequence[Any]) -> list[PlannerCe
 
 def traffic_cells(study: TrafficStudy) -> list[TrafficCell]:
     combos = itertools.product(range(len(study.worlds)), study.margins_m, study.regulations,
-                               study.separations, study.flights)
-    return [TrafficCell(k, w, study.worlds[w].name, m, s, f, reg)
-            for k, (w, m, reg, s, f) in enumerate(combos)]
+                               study.separations, study.flights, study.constraints,
+                               study.publish_shifts_s)
+    return [TrafficCell(k, w, study.worlds[w].name, m, s, f, reg, c, sh)
+            for k, (w, m, reg, s, f, c, sh) in enumerate(combos)]
 
 
 def plan_planner_study(study: PlannerStudy, cells: Sequence[PlannerCell], batch: int

@@ -122,7 +122,8 @@ def _traffic_batch(study: TrafficStudy, plan: StudyPlan, t: Task) -> TrafficBatc
         cell = plan.cells[r.cell]
         s = study.strategies[r.strategy]
         items.append(TrafficItem(r.i, s.name, dict(s.options), s.label, cell.separation,
-                                 cell.flights, r.run, r.seed))
+                                 cell.flights, r.run, r.seed, cell.constraints,
+                                 cell.publish_shift_s))
     first = plan.cells[runs[0].cell]
     return TrafficBatch(t.id, first.margin_m, first.regulation, study.seed, study.demand,
                         study.max_delay_s, study.vehicle, study.cruise_speed_m_s,

@@ -11,7 +11,7 @@ import hashlib
 import json
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,7 +53,8 @@ TOP_KEYS = {
 }
 GRID_KEYS = {
     "planners": ("margin_m", "airspace", "regulation"),
-    "traffic": ("flights", "separation", "margin_m", "regulation"),
+    "traffic": ("flights", "separation", "margin_m", "regulation", "constraints",
+                "publish_shift_s"),
 }
 WORLD_KEYS = ("source", "name", "levels", "resolution_m", "origin", "bbox", "level_height_m",
               "default_height_m")
@@ -193,6 +194,9 @@ class TrafficStudy(Study):
     vehicle: str = "ardrone2"
     cruise_speed_m_s: float | None = None
     resolution_m: float = 0.0
+    #: constraints files planned against (None: none), and shifts (s) of their publications
+    constraints: tuple[str | None, ...] = (None,)
+    publish_shifts_s: tuple[float, ...] = (0.0,)
 
     kind = "traffic"
 
@@ -206,7 +210,15 @@ class TrafficStudy(Study):
                          "regulation": list(self.regulations)},
                 "demand": self.demand.to_json(), "runs": self.runs, "seed": self.seed,
                 "max_delay_s": self.max_delay_s, "vehicle": self.vehicle,
-                "cruise_speed_m_s": self.cruise_speed_m_s, "resolution_m": self.resolution_m}
+                "cruise_speed_m_s": self.cruise_speed_m_s, "resolution_m": self.resolution_m,
+                **self._day_spec()}
+
+    def _day_spec(self) -> dict[str, Any]:
+        # only when used: the spec of a study without them stays what it was (resume)
+        if self.constraints == (None,) and self.publish_shifts_s == (0.0,):
+            return {}
+        return {"constraints": list(self.constraints),
+                "publish_shift_s": list(self.publish_shifts_s)}
 
 
 # ----------------------------------------------------------------------------- reading
@@ -467,23 +479,39 @@ class _Validator:
             return self.planner_study(d, grid, common)
         return self.traffic_study(d, grid, common)
 
+    def optional(self, values: list[Any], key: str, read: Callable[[Any], str]
+                 ) -> list[str | None]:
+        """A grid axis of names (each checked by ``read``) or None, every value once."""
+        out: list[str | None] = [None if v is None else read(v) for v in values]
+        self.unique(out, key)
+        return out
+
+    def constraint_files(self, values: list[Any]) -> list[str | None]:
+        """``grid.constraints``: constraints files (each read now, a bad feature named in
+        one line), None for none."""
+        from ..geometry.constraints import read_constraints
+
+        def read(v: Any) -> str:
+            name = self.file_name(v, "grid.constraints")
+            self.at = "grid.constraints"
+            read_constraints(name)
+            return name
+
+        return self.optional(values, "grid.constraints", read)
+
     def regulations(self, values: list[Any]) -> list[str | None]:
         """``grid.regulation``: profile names or files (checked now), None for none."""
         from ..geometry.regulations import get_profile
 
-        regs: list[str | None] = []
-        for r in values:
-            if r is None:
-                regs.append(None)
-                continue
+        def read(r: Any) -> str:
             s = self.text(r, "grid.regulation")
             if s.lower().endswith((".yaml", ".yml", ".json")):
                 s = self.file_name(s, "grid.regulation")
             self.at = "grid.regulation"
             get_profile(s)
-            regs.append(s)
-        self.unique(regs, "grid.regulation")
-        return regs
+            return s
+
+        return self.optional(values, "grid.regulation", read)
 
     def planner_study(self, d: dict[str, Any], grid: dict[str, Any],
                       common: dict[str, Any]) -> PlannerStudy:
@@ -559,9 +587,15 @@ class _Validator:
         sep_vals = self.values(raw, "grid.separation")
         margin_vals = self.values(grid.get("margin_m", 2.0), "grid.margin_m")
         reg_vals = self.values(grid.get("regulation"), "grid.regulation")
+        con_vals = self.values(grid.get("constraints"), "grid.constraints")
+        shift_vals = self.values(grid.get("publish_shift_s", 0.0), "grid.publish_shift_s")
         n_cells = self.cells([("worlds", len(common["worlds"])), ("margins", len(margin_vals)),
                               ("regulations", len(reg_vals)), ("separations", len(sep_vals)),
-                              ("flights", len(flight_vals))])
+                              ("flights", len(flight_vals))]
+                             + [(what, len(vals)) for key, what, vals in (
+                                 ("constraints", "constraints", con_vals),
+                                 ("publish_shift_s", "publication shifts", shift_vals))
+                                if key in grid])
         self.runs_total(n_cells * len(specs) * common["runs"],
                         f"{n_cells} cells x {len(specs)} strategies x {common['runs']} runs")
         strategies = []
@@ -586,6 +620,13 @@ class _Validator:
                    for m in margin_vals]
         self.unique(margins, "grid.margin_m")
         regs = self.regulations(reg_vals)
+        cons = self.constraint_files(con_vals)
+        shifts = [self.number(v, "grid.publish_shift_s", -MAX_DURATION_S, MAX_DURATION_S,
+                              unit="s") for v in shift_vals]
+        self.unique(shifts, "grid.publish_shift_s")
+        if any(shifts) and cons == [None]:
+            raise self.fail("grid.publish_shift_s", "shifts publications of constraints: "
+                            "give grid.constraints too")
         dem = self.mapping(d.get("demand", {}) or {}, "demand", DEMAND_KEYS)
         ports: int | str = 40
         if "vertiports" in dem:
@@ -645,7 +686,8 @@ class _Validator:
             demand=demand,
             max_delay_s=self.number(d.get("max_delay_s", 600.0), "max_delay_s", 0.0,
                                     MAX_DURATION_S, unit="s"),
-            vehicle=vehicle, cruise_speed_m_s=cruise_f, resolution_m=resolution)
+            vehicle=vehicle, cruise_speed_m_s=cruise_f, resolution_m=resolution,
+            constraints=tuple(cons), publish_shifts_s=tuple(shifts))
 
 
 def _float(x: Any) -> float:

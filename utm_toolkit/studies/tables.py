@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover
 PLANNER_CELL_COLUMNS = ("cell", "world", "margin_m", "regulation")
 #: Columns a traffic study's cell contributes.
 TRAFFIC_CELL_COLUMNS = ("cell", "world", "margin_m", "regulation", "separation_h_m",
-                        "separation_v_m", "flights")
+                        "separation_v_m", "flights", "constraints", "publish_shift_s")
 TRAFFIC_RUN_COLUMNS = ("strategy", "config", "options", "run", "seed", "status", "message")
 #: Traffic metrics the summary reports (median and quartiles over a cell's repetitions).
 TRAFFIC_SUMMARY = ("conflict_pairs", "los_events", "delay_mean_s", "acceptance_rate",
@@ -36,7 +36,7 @@ TRAFFIC_TESTS = ("conflict_pairs", "los_events", "delay_mean_s", "flights_reject
 
 _INT = ("i", "cell", "run", "seed", "expansions", "flights") + TRAFFIC_COUNTS
 _FLOAT = ("margin_m", "length_m", "time_ms", "min_clearance_m", "separation_h_m",
-          "separation_v_m", "acceptance_rate") + tuple(m for m in TRAFFIC_METRICS
+          "separation_v_m", "acceptance_rate", "publish_shift_s") + tuple(m for m in TRAFFIC_METRICS
                                                        if m not in TRAFFIC_COUNTS)
 
 
@@ -78,7 +78,8 @@ def part_table(plan: StudyPlan, rows: Sequence[Mapping[str, Any]]) -> pa.Table:
             rec["line"] = json.dumps(out["line"], allow_nan=False)
         else:
             rec.update(separation_h_m=cell.separation[0], separation_v_m=cell.separation[1],
-                       flights=cell.flights)
+                       flights=cell.flights, constraints=cell.constraints,
+                       publish_shift_s=cell.publish_shift_s)
             rec.update(out["row"])
         records.append(rec)
     sch = schema(plan.kind)
@@ -241,7 +242,10 @@ def traffic_tables(df: pd.DataFrame, plan: StudyPlan, labels: Sequence[str]
                 "cell": cell.index, "world": cell.world_name, "margin_m": cell.margin_m,
                 "regulation": cell.regulation,
                 "separation_h_m": cell.separation[0], "separation_v_m": cell.separation[1],
-                "flights": cell.flights, "config": label,
+                "flights": cell.flights,
+                **({} if cell.constraints is None else {
+                    "constraints": cell.constraints, "publish_shift_s": cell.publish_shift_s}),
+                "config": label,
                 "strategy": s["strategy"].iloc[0] if len(s) else label.split("[")[0],
                 "runs": len(s), "ok": len(ok)}
             for m in TRAFFIC_SUMMARY:
@@ -253,6 +257,9 @@ def traffic_tables(df: pd.DataFrame, plan: StudyPlan, labels: Sequence[str]
     for key, group in _traffic_groups(plan).items():
         sub = df[df["cell"].isin(group)].copy()
         sub["scenario"] = "flights=" + sub["flights"].astype(str)
+        if sub["constraints"].notna().any():  # pairs: the same demand and the same day
+            sub["scenario"] += (" " + sub["constraints"].astype(str) + " shift="
+                                + sub["publish_shift_s"].astype(str))
         sub["status"] = np.where(sub["status"] == "ok", "solved", "failed")
         w = paired_wilcoxon(sub, labels, TRAFFIC_TESTS)
         world, margin, reg, (h, v) = key

@@ -37,12 +37,16 @@ TRAFFIC_METRICS = (
     "ground_delay_mean_s", "hover_mean_s", "flights_with_hover", "extra_distance_mean_m",
     "extra_distance_max_m", "throughput_per_h", "unmanaged_conflict_pairs",
     "unmanaged_los_events", "intent_conflict_pairs", "planning_time_s",
-    "planning_time_per_flight_ms", "total_time_s",
+    "planning_time_per_flight_ms", "total_time_s", "constraint_intrusions",
+    "flights_affected", "flights_replanned", "flights_diverted",
+    "flights_rejected_by_constraint", "replanning_time_max_s",
 )
 #: Of those, the integer counts (the others are floats, null when the metric is undefined).
 TRAFFIC_COUNTS = ("flights_requested", "flights_accepted", "flights_rejected",
                   "conflict_pairs", "los_events", "flights_with_hover",
-                  "unmanaged_conflict_pairs", "unmanaged_los_events", "intent_conflict_pairs")
+                  "unmanaged_conflict_pairs", "unmanaged_los_events", "intent_conflict_pairs",
+                  "constraint_intrusions", "flights_affected", "flights_replanned",
+                  "flights_diverted", "flights_rejected_by_constraint")
 #: The shape of a traffic run's row (a task's journal line holds it), checked before any
 #: field is read back.
 TRAFFIC_ROW = Obj(
@@ -138,6 +142,8 @@ class TrafficItem:
     flights: int
     run: int
     seed: int
+    constraints: str | None = None
+    publish_shift_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -175,6 +181,22 @@ def _vertiports(world: Any, b: TrafficBatch) -> Any:
     return derived(world, "studies.vertiports", key, build)
 
 
+def _constraints(world: Any, it: TrafficItem) -> Any:
+    """The run's constraints placed in ``world``, each publication shifted (None)."""
+    if it.constraints is None:
+        return None
+    import dataclasses
+
+    from ..geometry.constraints import read_constraints
+
+    cs = read_constraints(it.constraints, world=world)
+    if it.publish_shift_s:
+        cs = dataclasses.replace(cs, constraints=tuple(
+            dataclasses.replace(c, published_s=c.published_s + it.publish_shift_s)
+            for c in cs.constraints))
+    return cs
+
+
 def run_traffic(world: Any, b: TrafficBatch, it: TrafficItem) -> dict[str, Any]:
     """One traffic run: the demand of ``it.flights`` flights (seed ``it.seed``) planned with
     the strategy; its row (metrics as columns, the whole metrics object as JSON)."""
@@ -192,7 +214,8 @@ def run_traffic(world: Any, b: TrafficBatch, it: TrafficItem) -> dict[str, Any]:
         res = plan_traffic(world, demand, it.strategy, it.separation, margin_m=b.margin_m,
                            max_delay_s=b.max_delay_s, vehicle=b.vehicle,
                            cruise_speed_m_s=b.cruise_speed_m_s, resolution_m=b.resolution_m,
-                           strategy_options=dict(it.options), regulation=b.regulation)
+                           strategy_options=dict(it.options), regulation=b.regulation,
+                           constraints=_constraints(world, it))
         metrics = _jsonable(res.metrics)
     except Exception as exc:  # a strategy's failure is data, like a planner's
         first = str(exc).splitlines()[0] if str(exc) else ""

@@ -49,7 +49,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..geometry.freespace import Lattice
     from .core import FlightOutcome, TrafficContext
     from .corridor import Corridor
-    from .demand import Demand
+    from .demand import Demand, FlightRequest
     from .profile import Leg, TimedPlan
 
 #: Default notification latency (s): F3548's time for a USS to notify its operators.
@@ -99,6 +99,36 @@ class DayReservations(Reservations):
     def __init__(self, shape: IntentShape) -> None:
         super().__init__(shape)
         self.zones = _ZoneReservations(shape)
+        #: space-time boxes (k, 6) of the zones' pieces, their reach included: x0, y0, x1,
+        #: y1, t0, t1 (most moves are far from every zone, and the test of that is cheap)
+        self.zone_boxes = np.zeros((0, 6))
+
+    def add_zone(self, pieces: np.ndarray, owner: int) -> None:
+        """Reserve a constraint volume's pieces (:func:`zone_pieces`)."""
+        if not len(pieces):
+            return
+        self.zones.add(pieces, owner)
+        R = 2.0 * self.R
+        box = [min(pieces[:, AX].min(), pieces[:, BX].min()) - R,
+               min(pieces[:, AY].min(), pieces[:, BY].min()) - R,
+               max(pieces[:, AX].max(), pieces[:, BX].max()) + R,
+               max(pieces[:, AY].max(), pieces[:, BY].max()) + R,
+               pieces[:, T0].min(), pieces[:, T1].max()]
+        self.zone_boxes = np.vstack([self.zone_boxes, box])
+
+    def _near_zone(self, pieces: np.ndarray, t_lo: float, t_hi: float) -> bool:
+        """Whether ``pieces`` shifted by ``[t_lo, t_hi]`` s may come near a zone's box."""
+        zb = self.zone_boxes
+        if not len(zb) or not len(pieces):
+            return False
+        x0 = min(pieces[:, AX].min(), pieces[:, BX].min())
+        x1 = max(pieces[:, AX].max(), pieces[:, BX].max())
+        y0 = min(pieces[:, AY].min(), pieces[:, BY].min())
+        y1 = max(pieces[:, AY].max(), pieces[:, BY].max())
+        t0 = t_lo + pieces[:, T0].min() - 1.0
+        t1 = t_hi + pieces[:, T1].max() + 1.0
+        return bool(np.any((zb[:, 0] <= x1) & (zb[:, 2] >= x0) & (zb[:, 1] <= y1)
+                           & (zb[:, 3] >= y0) & (zb[:, 4] <= t1) & (zb[:, 5] >= t0)))
 
     def remove(self, owner: int) -> None:
         """Forget the pieces of ``owner`` (their spans emptied, so no test meets them)."""
@@ -108,7 +138,7 @@ class DayReservations(Reservations):
 
     def conflicts(self, pieces: np.ndarray, pad_s: float = 0.0) -> int:
         j = super().conflicts(pieces, pad_s)
-        if j >= 0:
+        if j >= 0 or not self._near_zone(pieces, -pad_s, pad_s):
             return j
         z = self.zones.conflicts(pieces, pad_s)
         return ZONE_OWNER + z if z >= 0 else -1
@@ -119,6 +149,8 @@ class DayReservations(Reservations):
 
     def bad_departures(self, pieces: np.ndarray, tau_lo: float, tau_hi: float) -> np.ndarray:
         a = super().bad_departures(pieces, tau_lo, tau_hi)
+        if not self._near_zone(pieces, tau_lo, tau_hi):
+            return a
         b = self.zones.bad_departures(pieces, tau_lo, tau_hi)
         if not len(b):
             return a
@@ -407,6 +439,7 @@ class _Day:
                         + 4 * 3600.0)
         self.ports = _ports(demand)
         self.finders: list[Any] = [ctx.finder]
+        self.detours: dict[tuple, Corridor] = {}
         self.pubs: list[dict[str, Any]] = []
 
     # ------------------------------------------------------------------ publications
@@ -431,9 +464,8 @@ class _Day:
         ctx = self.ctx
         refs = [(i, k) for i in cidx for k in range(len(self.rcs.constraints[i].volumes))]
         for ref in refs:
-            p = zone_pieces(self.rcs, ref, t_n, self.horizon, ctx.shape, self.ceiling)
-            if len(p):
-                self.res.zones.add(p, ref[0])
+            self.res.add_zone(zone_pieces(self.rcs, ref, t_n, self.horizon, ctx.shape,
+                                          self.ceiling), ref[0])
         self.known += refs
         affected: list[tuple[int, str]] = []
         for k, o in enumerate(self.out):
@@ -446,6 +478,7 @@ class _Day:
                 affected.append((k, cid))
         grow = 2.0 * ctx.shape.reach + ctx.lattice.resolution
         self.finders = [ctx.finder]
+        self.detours = {}
         if affected:
             from .routes import RouteFinder
 
@@ -498,24 +531,34 @@ class _Day:
         req = old.request
         corr0, solo = ctx.solo(req)
         assert solo is not None
-        options = list(corr0.options)
-        for finder in self.finders[1:]:
-            extra = build_corridor(finder, ctx.speeds, req.start, req.goal, ctx.route_levels,
-                                   ctx.linearisation_m, ctx.pad_dwell_s, ctx.shape)
-            options += [o for o in extra.options if not any(
-                len(o.corners) == len(p.corners) and np.allclose(o.corners, p.corners)
-                for p in options)]
-        corr = Corridor(corr0.lattice, corr0.speeds, corr0.start, corr0.goal, options,
-                        corr0.takeoff_ok, corr0.landing_ok, corr0.linearisation_m,
-                        corr0.dwell_s, corr0.shape)
+        key = (req.start, req.goal)
+        corr = self.detours.get(key)
+        if corr is None:
+            options = list(corr0.options)
+            for finder in self.finders[1:]:
+                extra = build_corridor(finder, ctx.speeds, req.start, req.goal,
+                                       ctx.route_levels, ctx.linearisation_m, ctx.pad_dwell_s,
+                                       ctx.shape)
+                options += [o for o in extra.options if not any(
+                    len(o.corners) == len(p.corners) and np.allclose(o.corners, p.corners)
+                    for p in options)]
+            # the corridor's own moves (and their intent pieces) are reused: its routes
+            # come first, with their indices
+            corr = self.detours[key] = Corridor(
+                corr0.lattice, corr0.speeds, corr0.start, corr0.goal, options,
+                corr0.takeoff_ok, corr0.landing_ok, corr0.linearisation_m, corr0.dwell_s,
+                corr0.shape, dict(corr0._legs))
         dur, r, L = solo
         req_t = req.requested_departure_s
         lo = max(req_t, t_n)
         latest = req_t + ctx.max_delay_s
         plan = None
-        if lo <= latest:
-            plan, _ = plan_sipp(corr, self.res, lo, latest, req_t + dur + ctx.max_delay_s,
-                                (r, L), self.actions, self.max_exp)
+        if lo <= latest and not self._pads_shut(req, lo, latest, lo + dur,
+                                                req_t + dur + ctx.max_delay_s):
+            plan = self._shifted(corr, lo, latest)
+            if plan is None:
+                plan, _ = plan_sipp(corr, self.res, lo, latest, req_t + dur + ctx.max_delay_s,
+                                    (r, L), self.actions, self.max_exp)
         if plan is not None:
             pieces = ctx.pieces(plan)
             if self.conflict(pieces):
@@ -530,6 +573,37 @@ class _Day:
             return dataclasses.replace(new, how="constraint"), "rejected", {
                 "reason": new.reason}
         return new, "replanned", {"departure_s": new.departure_s, "arrival_s": new.arrival_s}
+
+    def _shifted(self, corr: Corridor, lo: float, hi: float) -> TimedPlan | None:
+        """The earliest-arriving of the corridor's plans flown at one level without waits,
+        each departing at its first free time in ``[lo, hi]`` (s) (a ground delay: one
+        question to the reservations per plan); None when none is free."""
+        from ._sipp_kernels import earliest_free
+
+        ctx = self.ctx
+        best: TimedPlan | None = None
+        res = self.res if self.separates else self.res.zones
+        for dur, r, L in corr.direct_choices():
+            if best is not None and lo + dur >= best.arrival_s:
+                break  # fastest first: no later one can arrive earlier
+            rel = corr.direct_plan(r, L, 0.0)
+            tau = earliest_free(res.bad_departures(ctx.pieces(rel), lo, hi), lo, hi)
+            if math.isfinite(tau) and (best is None or tau + dur < best.arrival_s):
+                best = rel.shifted(tau)
+        return best
+
+    def _pads_shut(self, req: FlightRequest, dep_lo: float, dep_hi: float, arr_lo: float,
+                   arr_hi: float) -> bool:
+        """Whether a known volume holds the start pad through every departure of
+        ``[dep_lo, dep_hi]`` or the goal pad through every arrival of ``[arr_lo, arr_hi]``
+        (s): no plan can exist, and the search need not prove it."""
+        z = self.res.zones
+        for (x, y), lo, hi in ((req.start, dep_lo, dep_hi), (req.goal, arr_lo, arr_hi)):
+            bad = z.unsafe_at(np.array([x, y, 0.0]), lo, hi)
+            if len(bad) and bad[0, 0] <= lo and bad[-1, 1] >= hi and (
+                    len(bad) == 1 or np.all(bad[1:, 0] <= bad[:-1, 1])):
+                return True
+        return False
 
     def conflict(self, pieces: np.ndarray) -> bool:
         if self.separates:
