@@ -224,3 +224,18 @@ def test_bad_constraints_file_is_one_line(tmp_path, capsys) -> None:  # type: ig
                str(bad)])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "bad.json" in err
+
+
+def test_the_animation_shows_each_volume_from_its_publication_while_active(day) -> None:  # type: ignore[no-untyped-def]
+    from utm_toolkit.traffic.view import traffic_scene
+
+    from .test_view import _animation
+
+    scene = traffic_scene(day, speedup=10.0)
+    paths = [p for p in scene.paths if p.startswith("/traffic/constraints/")]
+    assert len(paths) == 4
+    a = next(a for a in _animation(scene) if a["path"].endswith("constraints/street/0"))
+    scale = next(tr for tr in a["clip"]["tracks"] if tr["name"] == ".scale")
+    shown = [k["time"] for k in scale["keys"] if k["value"][0] == 1.0]
+    assert min(shown) == pytest.approx(120.0) and max(shown) == pytest.approx(500.0)
+    assert all(k["value"][0] == 0.0 for k in scale["keys"] if k["time"] < 119.99)

@@ -461,6 +461,7 @@ class _Day:
 
     def publish(self, t_n: float, cidx: list[int]) -> None:
         t0 = time.perf_counter()
+        c0 = time.process_time()
         ctx = self.ctx
         refs = [(i, k) for i in cidx for k in range(len(self.rcs.constraints[i].volumes))]
         for ref in refs:
@@ -518,7 +519,8 @@ class _Day:
             "flights_affected": len(affected),
             **{a: n for a, n in counts.items() if a != "planned"},
             "added_delay_s": added_delay, "added_distance_m": added_m,
-            "replanning_s": time.perf_counter() - t0})
+            "replanning_s": time.perf_counter() - t0,
+            "replanning_cpu_s": time.process_time() - c0})
 
     # ------------------------------------------------------------------ on the ground
     def replan(self, k: int, t_n: float) -> tuple[FlightOutcome, str, dict[str, Any]]:
@@ -555,10 +557,8 @@ class _Day:
         plan = None
         if lo <= latest and not self._pads_shut(req, lo, latest, lo + dur,
                                                 req_t + dur + ctx.max_delay_s):
-            plan = self._shifted(corr, lo, latest)
-            if plan is None:
-                plan, _ = plan_sipp(corr, self.res, lo, latest, req_t + dur + ctx.max_delay_s,
-                                    (r, L), self.actions, self.max_exp)
+            plan, _ = plan_sipp(corr, self.res, lo, latest, req_t + dur + ctx.max_delay_s,
+                                (r, L), self.actions, self.max_exp)
         if plan is not None:
             pieces = ctx.pieces(plan)
             if self.conflict(pieces):
@@ -573,24 +573,6 @@ class _Day:
             return dataclasses.replace(new, how="constraint"), "rejected", {
                 "reason": new.reason}
         return new, "replanned", {"departure_s": new.departure_s, "arrival_s": new.arrival_s}
-
-    def _shifted(self, corr: Corridor, lo: float, hi: float) -> TimedPlan | None:
-        """The earliest-arriving of the corridor's plans flown at one level without waits,
-        each departing at its first free time in ``[lo, hi]`` (s) (a ground delay: one
-        question to the reservations per plan); None when none is free."""
-        from ._sipp_kernels import earliest_free
-
-        ctx = self.ctx
-        best: TimedPlan | None = None
-        res = self.res if self.separates else self.res.zones
-        for dur, r, L in corr.direct_choices():
-            if best is not None and lo + dur >= best.arrival_s:
-                break  # fastest first: no later one can arrive earlier
-            rel = corr.direct_plan(r, L, 0.0)
-            tau = earliest_free(res.bad_departures(ctx.pieces(rel), lo, hi), lo, hi)
-            if math.isfinite(tau) and (best is None or tau + dur < best.arrival_s):
-                best = rel.shifted(tau)
-        return best
 
     def _pads_shut(self, req: FlightRequest, dep_lo: float, dep_hi: float, arr_lo: float,
                    arr_hi: float) -> bool:
@@ -835,6 +817,7 @@ def run_day(ctx: TrafficContext, outcomes: Sequence[FlightOutcome], strat: Any,
     affected = {e.flight_id for e in day.events if e.constraint_id is not None}
     pubs = day.pubs
     rep = [p["replanning_s"] for p in pubs]
+    cpu = [p["replanning_cpu_s"] for p in pubs]
     metrics: dict[str, Any] = {
         "constraints_file": constraints.source,
         "constraints": len(constraints),
@@ -852,6 +835,7 @@ def run_day(ctx: TrafficContext, outcomes: Sequence[FlightOutcome], strat: Any,
         "constraint_added_distance_m": sum(p["added_distance_m"] for p in pubs),
         "replanning_time_max_s": max(rep, default=0.0),
         "replanning_time_total_s": sum(rep),
+        "replanning_cpu_max_s": max(cpu, default=0.0),
     }
     return DayReport(day.out, day.events, metrics, constraints)
 
