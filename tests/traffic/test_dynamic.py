@@ -106,7 +106,8 @@ def test_every_affected_flight_is_handled_and_nothing_intrudes(plain, day, day_s
     assert set(before) <= handled
     assert m["flights_affected"] == len(handled)
     counted = sum(m[f"flights_{a}"] for a in ("replanned", "rerouted", "held", "diverted",
-                                              "landed", "rejected_by_constraint"))
+                                              "landed", "kept", "rejected_by_constraint",
+                                              "unresolved"))
     assert counted == sum(1 for e in day.events if e.constraint_id is not None)
     assert {e.action for e in day.events} <= set(ACTIONS)
     assert len(m["publications"]) == 4

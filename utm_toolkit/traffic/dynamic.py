@@ -61,8 +61,8 @@ DIVERT_CANDIDATES = 4
 #: Owners of constraint pieces in :meth:`DayReservations.conflicts` start here.
 ZONE_OWNER = 1 << 40
 #: Actions recorded in ``events.jsonl``.
-ACTIONS = ("planned", "replanned", "rerouted", "held", "diverted", "landed", "rejected",
-           "unresolved")
+ACTIONS = ("planned", "replanned", "rerouted", "held", "diverted", "landed", "kept",
+           "rejected", "unresolved")
 
 
 @dataclass(frozen=True)
@@ -604,8 +604,14 @@ class _Day:
         legs, starts = list(plan.legs), list(plan.starts)
         i = max(j for j in range(len(legs)) if starts[j] <= t_n)
         moving = starts[i] + legs[i].duration > t_n
-        if i == len(legs) - 1 and moving:
-            return []
+        if i == len(legs) - 1 and moving:  # landing: abort it, back up its column
+            cut = braked(legs[i], t_n - starts[i]) if legs[i].vertical else None
+            if cut is None:
+                return []
+            from .profile import single_leg
+
+            up = single_leg(np.array([cut.points[-1], legs[i].points[0]]), self.ctx.speeds)
+            return [(legs[:i] + [cut, up], starts[:i] + [starts[i], starts[i] + cut.duration])]
         out = [(legs[: i + 1], starts[: i + 1])]
         if moving and not legs[i].vertical:
             cut = braked(legs[i], t_n - starts[i])
@@ -618,13 +624,23 @@ class _Day:
                     out.reverse()
         return out
 
+    def _landing_clear(self, k: int, t_n: float) -> bool:
+        """Whether flight ``k`` is landing at ``t_n`` and its landing (the rest of its plan)
+        keeps clear of the known volumes: it goes on."""
+        o = self.out[k]
+        assert o.plan is not None and o.pieces is not None
+        p = o.plan
+        if not p.starts[-1] <= t_n < p.arrival_s:
+            return False
+        return self.res.zones.conflicts(o.pieces[o.pieces[:, T1] > t_n]) < 0
+
     def committed(self, k: int, t_n: float) -> np.ndarray:
         """The pieces an airborne flight may still fly before it can rest (every prefix's,
         after ``t_n``, each rest held to the latest prefix's end)."""
         from .profile import TimedPlan
 
         parts = []
-        pre = self.prefixes(k, t_n)
+        pre = [] if self._landing_clear(k, t_n) else self.prefixes(k, t_n)
         if not pre:  # landing: the rest of its plan
             o = self.out[k]
             assert o.pieces is not None
@@ -651,6 +667,9 @@ class _Day:
         plan = old.plan
         assert plan is not None
         self.res.remove(k)  # what it was committed to (reserved while others replanned)
+        if self._landing_clear(k, t_n):
+            self._readd(k, old)
+            return old, "kept", {"reason": "landing clear of the volume when notified"}
         pre = self.prefixes(k, t_n)
         if not pre:
             self._readd(k, old)
@@ -829,6 +848,7 @@ def run_day(ctx: TrafficContext, outcomes: Sequence[FlightOutcome], strat: Any,
         "flights_held": counts["held"],
         "flights_diverted": counts["diverted"],
         "flights_landed": counts["landed"],
+        "flights_kept": counts["kept"],
         "flights_rejected_by_constraint": counts["rejected"],
         "flights_unresolved": counts["unresolved"],
         "constraint_added_delay_s": sum(p["added_delay_s"] for p in pubs),
