@@ -240,3 +240,14 @@ def test_the_animation_shows_each_volume_from_its_publication_while_active(day) 
     shown = [k["time"] for k in scale["keys"] if k["value"][0] == 1.0]
     assert min(shown) == pytest.approx(120.0) and max(shown) == pytest.approx(500.0)
     assert all(k["value"][0] == 0.0 for k in scale["keys"] if k["time"] < 119.99)
+
+
+@pytest.mark.slow
+def test_flown_trajectories_stay_out_of_active_volumes(day, day_set) -> None:  # type: ignore[no-untyped-def]
+    from utm_toolkit.traffic.dynamic import constraint_intrusions
+    from utm_toolkit.traffic.fly import fly_traffic
+
+    flight = fly_traffic(day, "ardrone2")
+    assert len(flight.tracks) == len(day.accepted)
+    # planned 2 R from the volumes, flown within centimetres of the plans
+    assert constraint_intrusions(day_set, 5.0, dict(flight.tracks)) == []

@@ -557,8 +557,13 @@ class _Day:
         plan = None
         if lo <= latest and not self._pads_shut(req, lo, latest, lo + dur,
                                                 req_t + dur + ctx.max_delay_s):
-            plan, _ = plan_sipp(corr, self.res, lo, latest, req_t + dur + ctx.max_delay_s,
-                                (r, L), self.actions, self.max_exp)
+            # deconflict's order: the solo trajectory at the first allowed departure, else
+            # the search
+            plan = corr0.direct_plan(r, L, lo)
+            if self.conflict(ctx.pieces(plan)):
+                plan, _ = plan_sipp(corr, self.res, lo, latest,
+                                    req_t + dur + ctx.max_delay_s, (r, L), self.actions,
+                                    self.max_exp)
         if plan is not None:
             pieces = ctx.pieces(plan)
             if self.conflict(pieces):
