@@ -16,8 +16,12 @@ first, then by priority:
   routes around the known volumes, against every other reservation, or **rejected**;
 - an airborne flight comes to rest (at the end of its current leg, or braking along it when
   that leg would enter the volume) and is **rerouted** from there (a detour at its level
-  around the known volumes), **held** (hovering until the volume is inactive), or
-  **diverted** to the nearest vertiport when nothing else fits within the maximum delay.
+  around the known volumes, or first straight out of one about to be active), **held**
+  (hovering until the volume is inactive), **diverted** to the nearest vertiport when
+  nothing else fits within the maximum delay, or **landed** where it is (a certified
+  column); one landing already goes on (**kept**) when its landing stays clear, else brakes
+  and climbs back to its level first. What fits none of these is **unresolved** (its plan
+  kept, and counted).
 
 Constraint volumes enter the search as reservations (:class:`DayReservations`): pieces
 whose tracks cover the volume's outline (its edges and scan lines ``R`` apart) between its
