@@ -21,6 +21,12 @@ SEP = (30.0, 10.0)
 LATENCY_S = 5.0
 
 
+def _load() -> float:
+    import os
+
+    return os.getloadavg()[0]
+
+
 def run(quick: bool = False) -> str:
     from utm_toolkit import load_world
     from utm_toolkit.geometry.constraints import parse_constraints
@@ -53,12 +59,13 @@ def run(quick: bool = False) -> str:
              f"volumes; plain deconflict {plain_s:.1f} s, with constraints {day_s:.1f} s",
              f"{'published+latency s':>20} {'affected':>8} {'replan':>6} {'reroute':>7} "
              f"{'held':>4} {'divert':>6} {'landed':>6} {'reject':>6} {'unres':>5} "
-             f"{'+delay s':>9} {'+dist m':>8} {'handling s':>10}"]
+             f"{'+delay s':>9} {'+dist m':>8} {'wall s':>6} {'CPU s':>6}"]
     for p in m["publications"]:
         lines.append(f"{p['t_s']:>20.1f} {p['flights_affected']:>8} {p['replanned']:>6} "
                      f"{p['rerouted']:>7} {p['held']:>4} {p['diverted']:>6} {p['landed']:>6} "
                      f"{p['rejected']:>6} {p['unresolved']:>5} {p['added_delay_s']:>9.0f} "
-                     f"{p['added_distance_m']:>8.0f} {p['replanning_s']:>10.2f}")
+                     f"{p['added_distance_m']:>8.0f} {p['replanning_s']:>6.2f} "
+                     f"{p['replanning_cpu_s']:>6.2f}")
     worst = m["replanning_time_max_s"]
     lines += [
         "",
@@ -75,8 +82,10 @@ def run(quick: bool = False) -> str:
         f"{flag(m['los_events'] == 0)}",
         f"every would-be intruder handled with an event: {len(would - handled)} missing  "
         f"{flag(not (would - handled))}",
-        f"handling per publication: max {worst:.2f} s, total "
-        f"{m['replanning_time_total_s']:.2f} s  target < 5 s: {flag(worst < 5.0)}",
+        f"handling per publication: max {worst:.2f} s wall, "
+        f"{m['replanning_cpu_max_s']:.2f} s CPU (load average {_load():.1f}), total "
+        f"{m['replanning_time_total_s']:.2f} s  target < 5 s: wall {flag(worst < 5.0)}, "
+        f"CPU {flag(m['replanning_cpu_max_s'] < 5.0)}",
     ]
     if not quick:
         from utm_toolkit.traffic.fly import fly_traffic
@@ -85,7 +94,7 @@ def run(quick: bool = False) -> str:
         flight = fly_traffic(day, "ardrone2")
         flown = constraint_intrusions(cs, LATENCY_S, dict(flight.tracks))
         fm = flight.metrics()
-        lines.append(f"flown ({time.perf_counter() - t0:.0f} s): intrusions {len(flown)}, "
-                     f"flown LoS events {fm['flown_los_events']}  target 0: "
-                     f"{flag(not flown)}")
+        lines.append(f"flown ({time.perf_counter() - t0:.0f} s, planned without a tracking "
+                     f"envelope: flown LoS events {fm['flown_los_events']}): intrusions "
+                     f"{len(flown)}  target 0: {flag(not flown)}")
     return "\n".join(lines)

@@ -650,6 +650,12 @@ class _Day:
 
         parts = []
         pre = [] if self._landing_clear(k, t_n) else self.prefixes(k, t_n)
+        plan0 = self.out[k].plan
+        assert plan0 is not None
+        if len(pre) == 2 and pre[0][0][-1] is not plan0.legs[len(pre[0][0]) - 1]:
+            # its leg would meet a volume: it brakes, and only that is held (the drones
+            # behind it on the same leg brake as well, keeping their distance)
+            pre = pre[:1]
         if not pre:  # landing: the rest of its plan
             o = self.out[k]
             assert o.pieces is not None
