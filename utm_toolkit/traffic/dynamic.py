@@ -60,6 +60,8 @@ if TYPE_CHECKING:  # pragma: no cover
 NOTIFY_LATENCY_S = 5.0
 #: Constraint pieces are active this long (s) before and after each activity.
 TIME_PAD_S = 1.0
+#: When braking at once does not fit, braking this much later (s) is tried.
+BRAKE_LATER_S = (10.0, 30.0, 60.0, 120.0)
 #: Vertiports tried for a diversion, nearest first.
 DIVERT_CANDIDATES = 4
 #: Owners of constraint pieces in :meth:`DayReservations.conflicts` start here.
@@ -625,12 +627,17 @@ class _Day:
         if moving and not legs[i].vertical:
             cut = braked(legs[i], t_n - starts[i])
             if cut is not None:
-                out.append((legs[:i] + [cut], starts[: i + 1]))
                 full = TimedPlan(tuple(out[0][0]), tuple(out[0][1]))
                 end = full.arrival_s
                 if self._intrudes(full, t_n) or len(self.res.zones.unsafe_at(
                         legs[i].points[-1], end, end + self.ctx.max_delay_s)):
-                    out.reverse()
+                    # braking now first, then later along the leg (where a drone behind
+                    # may not be), its whole length last
+                    late = [braked(legs[i], t_n - starts[i] + dt) for dt in BRAKE_LATER_S]
+                    out = [(legs[:i] + [c], starts[: i + 1]) for c in [cut, *late]
+                           if c is not None] + out
+                else:
+                    out.append((legs[:i] + [cut], starts[: i + 1]))
         return out
 
     def _landing_clear(self, k: int, t_n: float) -> bool:
@@ -652,7 +659,7 @@ class _Day:
         pre = [] if self._landing_clear(k, t_n) else self.prefixes(k, t_n)
         plan0 = self.out[k].plan
         assert plan0 is not None
-        if len(pre) == 2 and pre[0][0][-1] is not plan0.legs[len(pre[0][0]) - 1]:
+        if len(pre) >= 2 and pre[0][0][-1] is not plan0.legs[len(pre[0][0]) - 1]:
             # its leg would meet a volume: it brakes, and only that is held (the drones
             # behind it on the same leg brake as well, keeping their distance)
             pre = pre[:1]
