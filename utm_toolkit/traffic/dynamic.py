@@ -64,6 +64,8 @@ TIME_PAD_S = 1.0
 BRAKE_LATER_S = (10.0, 30.0, 60.0, 120.0)
 #: Vertiports tried for a diversion, nearest first.
 DIVERT_CANDIDATES = 4
+#: The time span (s) a removed reservation's pieces are given: before any question.
+FORGOTTEN_S = -1e12
 #: Owners of constraint pieces in :meth:`DayReservations.conflicts` start here.
 ZONE_OWNER = 1 << 40
 #: Actions recorded in ``events.jsonl``.
@@ -95,7 +97,8 @@ class _ZoneReservations(Reservations):
         from .separation import SpaceTimeIndex
 
         super().__init__(shape)
-        self.index = SpaceTimeIndex(200.0, 50.0, 600.0, 16)
+        self._cells = (200.0, 50.0, 600.0)  # should the index be rebuilt, the same buckets
+        self.index = SpaceTimeIndex(*self._cells, 16)
 
 
 class DayReservations(Reservations):
@@ -139,8 +142,9 @@ class DayReservations(Reservations):
     def remove(self, owner: int) -> None:
         """Forget the pieces of ``owner`` (their spans emptied, so no test meets them)."""
         idx = np.flatnonzero(self.owner[: self.n] == owner)
-        self.S[idx, T0] = math.inf
-        self.S[idx, T1] = -math.inf
+        # a span long past (finite: the index may be rebuilt from these rows)
+        self.S[idx, T0] = FORGOTTEN_S
+        self.S[idx, T1] = FORGOTTEN_S
 
     def conflicts(self, pieces: np.ndarray, pad_s: float = 0.0) -> int:
         j = super().conflicts(pieces, pad_s)
