@@ -111,6 +111,7 @@ class DayReservations(Reservations):
         #: space-time boxes (k, 6) of the zones' pieces, their reach included: x0, y0, x1,
         #: y1, t0, t1 (most moves are far from every zone, and the test of that is cheap)
         self.zone_boxes = np.zeros((0, 6))
+        self._last: tuple[Any, np.ndarray, float, float] = (None, np.zeros(0, int), 0.0, 0.0)
 
     def add_zone(self, pieces: np.ndarray, owner: int) -> None:
         """Reserve a constraint volume's pieces (:func:`zone_pieces`)."""
@@ -124,20 +125,25 @@ class DayReservations(Reservations):
                max(pieces[:, AY].max(), pieces[:, BY].max()) + R,
                pieces[:, T0].min(), pieces[:, T1].max()]
         self.zone_boxes = np.vstack([self.zone_boxes, box])
+        self._last = (None, np.zeros(0, int), 0.0, 0.0)
 
     def _near_zone(self, pieces: np.ndarray, t_lo: float, t_hi: float) -> bool:
         """Whether ``pieces`` shifted by ``[t_lo, t_hi]`` s may come near a zone's box."""
         zb = self.zone_boxes
         if not len(zb) or not len(pieces):
             return False
-        x0 = min(pieces[:, AX].min(), pieces[:, BX].min())
-        x1 = max(pieces[:, AX].max(), pieces[:, BX].max())
-        y0 = min(pieces[:, AY].min(), pieces[:, BY].min())
-        y1 = max(pieces[:, AY].max(), pieces[:, BY].max())
-        t0 = t_lo + pieces[:, T0].min() - 1.0
-        t1 = t_hi + pieces[:, T1].max() + 1.0
-        return bool(np.any((zb[:, 0] <= x1) & (zb[:, 2] >= x0) & (zb[:, 1] <= y1)
-                           & (zb[:, 3] >= y0) & (zb[:, 4] <= t1) & (zb[:, 5] >= t0)))
+        if pieces is not self._last[0]:  # the search asks about one move window by window
+            near = (zb[:, 0] <= max(pieces[:, AX].max(), pieces[:, BX].max())) \
+                & (zb[:, 2] >= min(pieces[:, AX].min(), pieces[:, BX].min())) \
+                & (zb[:, 1] <= max(pieces[:, AY].max(), pieces[:, BY].max())) \
+                & (zb[:, 3] >= min(pieces[:, AY].min(), pieces[:, BY].min()))
+            self._last = (pieces, np.flatnonzero(near), float(pieces[:, T0].min()),
+                          float(pieces[:, T1].max()))
+        _, near_k, p0, p1 = self._last
+        if not len(near_k):
+            return False
+        z = zb[near_k]
+        return bool(np.any((z[:, 4] <= t_hi + p1 + 1.0) & (z[:, 5] >= t_lo + p0 - 1.0)))
 
     def remove(self, owner: int) -> None:
         """Forget the pieces of ``owner`` (their spans emptied, so no test meets them)."""
