@@ -85,6 +85,7 @@ class Event:
     detail: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
+        """The event as one line of ``events.jsonl``."""
         return {"t": self.t, "flight_id": self.flight_id, "constraint_id": self.constraint_id,
                 "action": self.action, **self.detail}
 
