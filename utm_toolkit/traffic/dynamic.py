@@ -173,18 +173,9 @@ class DayReservations(Reservations):
             return a
         if not len(a):
             return b
-        return _merge(np.vstack([a, b]))
+        from .sipp import merge_intervals
 
-
-def _merge(iv: np.ndarray) -> np.ndarray:
-    iv = iv[np.argsort(iv[:, 0])]
-    out = [list(iv[0])]
-    for a, b in iv[1:].tolist():
-        if a <= out[-1][1]:
-            out[-1][1] = max(out[-1][1], b)
-        else:
-            out.append([a, b])
-    return np.asarray(out, float)
+        return merge_intervals(np.vstack([a, b]))
 
 
 def zone_pieces(cs: ConstraintSet, ref: VolumeRef, t_lo: float, t_hi: float,

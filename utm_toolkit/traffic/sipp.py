@@ -266,14 +266,14 @@ class _LazyBad:
             more = self.res.bad_departures(self.pieces, self.cover, new)
             self.cover = new
             if len(more):
-                self.bad = _merged(np.concatenate([self.bad, more]))
+                self.bad = merge_intervals(np.concatenate([self.bad, more]))
 
 
-def _merged(iv: np.ndarray) -> np.ndarray:
+def merge_intervals(iv: np.ndarray) -> np.ndarray:
     """Sorted, merged closed intervals (k, 2)."""
     iv = iv[np.argsort(iv[:, 0], kind="stable")]
     out = [list(iv[0])]
-    for a, b in iv[1:]:
+    for a, b in iv[1:].tolist():
         if a <= out[-1][1]:
             out[-1][1] = max(out[-1][1], b)
         else:
