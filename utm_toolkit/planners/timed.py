@@ -78,7 +78,8 @@ class LegLike(Protocol):
     cum: np.ndarray
     duration: float
 
-    def time_of_arc(self, s: float) -> float: ...
+    def time_of_arc(self, s: float) -> float:
+        """Time (s after the leg starts) at which arc length ``s`` (m) is reached."""
 
 
 #: A route polyline (n, 3) m -> the follower's legs, rest to rest, in order.
@@ -99,23 +100,28 @@ class TimedRoute:
 
     @property
     def takeoff_s(self) -> float:
+        """Take-off time (s from the epoch): the first leg's start."""
         return float(self.starts[0])
 
     @property
     def arrival_s(self) -> float:
+        """Arrival time (s from the epoch): the end of the last leg."""
         return float(self.starts[-1] + self.legs[-1].duration)
 
     @property
     def ground_wait_s(self) -> float:
+        """Wait on the ground (s) between the requested departure and the take-off."""
         return self.takeoff_s - self.depart_s
 
     @property
     def hover_s(self) -> float:
+        """Time spent waiting in the air between legs (s)."""
         return float(sum(_gap(self.starts[j] - self.starts[j - 1] - self.legs[j - 1].duration)
                          for j in range(1, len(self.legs))))
 
     @property
     def length_m(self) -> float:
+        """Length of the route polyline (m)."""
         return route_length(self.points)
 
     def waypoints(self) -> tuple[np.ndarray, np.ndarray]:

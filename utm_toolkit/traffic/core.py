@@ -70,18 +70,22 @@ class FlightOutcome:
 
     @property
     def accepted(self) -> bool:
+        """Whether the strategy accepted the flight."""
         return self.status == "accepted"
 
     @property
     def departure_s(self) -> float:
+        """Planned take-off time (s; NaN when rejected)."""
         return self.plan.departure_s if self.plan is not None else math.nan
 
     @property
     def arrival_s(self) -> float:
+        """Planned arrival time (s; NaN when rejected)."""
         return self.plan.arrival_s if self.plan is not None else math.nan
 
     @property
     def delay_s(self) -> float:
+        """Arrival delay (s, >= 0) over flying the solo route on time (NaN when rejected)."""
         if self.plan is None:
             return math.nan
         return max(0.0, self.arrival_s - self.request.requested_departure_s
@@ -89,18 +93,22 @@ class FlightOutcome:
 
     @property
     def ground_delay_s(self) -> float:
+        """Take-off time less the requested departure (s; NaN when rejected)."""
         return self.departure_s - self.request.requested_departure_s if self.plan else math.nan
 
     @property
     def hover_s(self) -> float:
+        """Time the plan waits in the air between legs (s; NaN when rejected)."""
         return self.plan.hover_s if self.plan is not None else math.nan
 
     @property
     def length_m(self) -> float:
+        """Length of the planned trajectory (m; NaN when rejected)."""
         return self.plan.length_m if self.plan is not None else math.nan
 
     @property
     def extra_m(self) -> float:
+        """Planned length over the solo route's (m; NaN when rejected)."""
         return self.length_m - self.solo_length_m if self.plan is not None else math.nan
 
     @property
@@ -180,6 +188,7 @@ class TrafficContext:
 
     # ------------------------------------------------------------------ routes
     def corridor(self, req: FlightRequest) -> Corridor:
+        """The corridor between the request's start and goal (built on first use, then cached)."""
         key = (round(req.start[0], 6), round(req.start[1], 6), round(req.goal[0], 6),
                round(req.goal[1], 6))
         c = self._corridors.get(key)
@@ -199,6 +208,8 @@ class TrafficContext:
         return corr, (choices[0] if choices else None)
 
     def no_route_reason(self, req: FlightRequest, corr: Corridor) -> str:
+        """Why ``corr`` has no solo route: the refused take-off or landing pad, or no route on the
+        searched levels."""
         from ..geometry.freespace.terminals import refusal
 
         lv = self.lattice.levels
@@ -222,6 +233,18 @@ class TrafficContext:
     # ------------------------------------------------------------------ decisions
     def reject(self, req: FlightRequest, reason: str, solo: tuple[float, int, int] | None,
                t0: float, corr: Corridor | None = None) -> FlightOutcome:
+        """A rejected outcome for ``req`` with ``reason``.
+
+        Parameters
+        ----------
+        solo
+            The solo choice ``(duration s, route, level)``, whose duration and length (m) the
+            outcome records; None when there is no route.
+        t0
+            ``time.perf_counter()`` when planning of the flight began (for ``planning_ms``).
+        corr
+            The request's corridor, if already at hand.
+        """
         dur = solo[0] if solo else math.nan
         length = math.nan
         if solo is not None:
@@ -318,10 +341,12 @@ class TrafficResult:
 
     @property
     def accepted(self) -> tuple[FlightOutcome, ...]:
+        """The accepted flights, in demand order."""
         return tuple(f for f in self.flights if f.accepted)
 
     @property
     def rejected(self) -> tuple[FlightOutcome, ...]:
+        """The rejected flights, in demand order."""
         return tuple(f for f in self.flights if not f.accepted)
 
     def trajectories(self) -> Trajectories:
@@ -329,6 +354,13 @@ class TrafficResult:
         return Trajectories.from_rows({f.request.flight_id: (f.t, f.xyz) for f in self.accepted})
 
     def outcome(self, flight_id: str) -> FlightOutcome:
+        """The outcome of flight ``flight_id``.
+
+        Raises
+        ------
+        KeyError
+            When no flight has that id.
+        """
         for f in self.flights:
             if f.request.flight_id == flight_id:
                 return f

@@ -47,6 +47,7 @@ class RouteOption:
 
     @property
     def n_legs(self) -> int:
+        """The number of horizontal legs."""
         return len(self.legs2d)
 
     def levels_all_valid(self) -> np.ndarray:
@@ -54,6 +55,7 @@ class RouteOption:
         return np.flatnonzero(self.valid.all(axis=0))
 
     def length2d(self) -> float:
+        """Horizontal length (m) of the route: the sum of its legs'."""
         return float(sum(leg[1][-1] for leg in self.legs2d))
 
 
@@ -78,6 +80,7 @@ class Corridor:
 
     # ------------------------------------------------------------------ moves
     def horizontal(self, r: int, k: int, L: int) -> Leg:
+        """Horizontal leg ``k`` of route ``r`` flown at level index ``L`` (cached)."""
         key = ("h", r, k, L)
         leg = self._legs.get(key)
         if leg is None:
@@ -99,12 +102,15 @@ class Corridor:
         return leg
 
     def takeoff(self, L: int) -> Leg:
+        """The climb from the ground at ``start`` to level index ``L``."""
         return self.vertical(self.start, 0.0, self.lattice.levels[L])
 
     def landing(self, L: int) -> Leg:
+        """The descent from level index ``L`` to the ground at ``goal``."""
         return self.vertical(self.goal, self.lattice.levels[L], 0.0)
 
     def change(self, r: int, k: int, L0: int, L1: int) -> Leg:
+        """The vertical move from level index ``L0`` to ``L1`` at corner ``k`` of route ``r``."""
         c = self.options[r].corners[k]
         return self.vertical(c, self.lattice.levels[L0], self.lattice.levels[L1])
 
@@ -127,6 +133,8 @@ class Corridor:
         return TimedPlan(tuple(legs), tuple(float(departure_s + s) for s in starts))
 
     def direct_duration(self, r: int, L: int) -> float:
+        """Duration (s) of route ``r`` flown at level index ``L`` without waits, take-off and
+        landing included."""
         opt = self.options[r]
         return (self.takeoff(L).duration + sum(leg[4] for leg in opt.legs2d)
                 + self.landing(L).duration)

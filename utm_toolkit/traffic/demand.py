@@ -69,6 +69,7 @@ class FlightRequest:
     row: int = 0
 
     def where(self) -> str:
+        """Where the flight comes from, for messages: its demand row and id (or only its id)."""
         return f"demand row {self.row} (flight {shown(self.flight_id)})" if self.row else \
             f"flight {shown(self.flight_id)}"
 

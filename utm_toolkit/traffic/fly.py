@@ -132,6 +132,7 @@ class TrafficFlight:
 
     @property
     def excursions_per_h(self) -> np.ndarray:
+        """Per flight: excursions outside its intent per flown hour (1/h)."""
         return self.excursions / np.maximum(self.flight_h, 1e-9)
 
     def conforming(self) -> np.ndarray:
@@ -142,6 +143,8 @@ class TrafficFlight:
                 & (self.longest_excursion_s <= th["max_duration_per_excursion_s"] + 1e-9))
 
     def metrics(self) -> dict[str, Any]:
+        """The flown traffic's entries of ``metrics.json``: counts by status, separation, clearance,
+        deviation (m), conformance, F3548 thresholds and the simulation's settings."""
         n = len(self.flight_ids)
 
         def q(a: np.ndarray, p: float) -> float | None:

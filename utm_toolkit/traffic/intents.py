@@ -378,10 +378,12 @@ class IntentSet:
 
     @property
     def buffer_h_m(self) -> float:
+        """The volumes' horizontal buffer (m): half the horizontal separation plus the allowance."""
         return self.shape.buffer_h
 
     @property
     def buffer_v_m(self) -> float:
+        """The volumes' vertical buffer (m): half the vertical separation plus the allowance."""
         return self.shape.buffer_v
 
     def __len__(self) -> int:
@@ -420,9 +422,11 @@ class IntentSet:
 
     @property
     def volumes(self) -> tuple[Volume, ...]:
+        """Every volume, flight by flight in flight order."""
         return tuple(v for vols in self.flights.values() for v in vols)
 
     def by_flight(self) -> dict[str, list[Volume]]:
+        """The volumes by flight id, as lists (flight order)."""
         return {k: list(v) for k, v in self.flights.items()}
 
     def owners(self) -> np.ndarray:

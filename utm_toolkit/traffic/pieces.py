@@ -75,6 +75,7 @@ class IntentShape:
 
     @property
     def key(self) -> tuple[float, float, float]:
+        """``(chunk_h m, chunk_v m, chunk_s s)``: what splitting a track into pieces depends on."""
         return (self.chunk_h, self.chunk_v, self.chunk_s)
 
     def lower(self, z0: np.ndarray | float) -> Any:
@@ -82,6 +83,7 @@ class IntentShape:
         return np.maximum(0.0, np.asarray(z0, dtype=float) - self.buffer_v)
 
     def upper(self, z1: np.ndarray | float) -> Any:
+        """Volume ceilings (m) of tracks ending at ``z1``: ``z1 + b_v``."""
         return np.asarray(z1, dtype=float) + self.buffer_v
 
     def area(self, pieces: np.ndarray) -> np.ndarray:

@@ -68,18 +68,22 @@ class Leg:
 
     @property
     def length(self) -> float:
+        """Arc length of the leg (m)."""
         return float(self.cum[-1])
 
     @property
     def start(self) -> np.ndarray:
+        """The first point (3,) m."""
         return self.points[0]
 
     @property
     def end(self) -> np.ndarray:
+        """The last point (3,) m."""
         return self.points[-1]
 
     @property
     def vertical(self) -> bool:
+        """Whether the leg ends straight above or below its start (a climb or descent)."""
         d = self.points[-1] - self.points[0]
         return bool(math.hypot(d[0], d[1]) < 1e-9)
 
@@ -217,14 +221,17 @@ class TimedPlan:
 
     @property
     def departure_s(self) -> float:
+        """Take-off time (s): the first leg's start."""
         return float(self.starts[0])
 
     @property
     def arrival_s(self) -> float:
+        """Arrival time (s): the end of the last leg."""
         return float(self.starts[-1] + self.legs[-1].duration)
 
     @property
     def length_m(self) -> float:
+        """Flown length (m): the sum of the legs' arc lengths."""
         return float(sum(leg.length for leg in self.legs))
 
     @property
@@ -241,6 +248,7 @@ class TimedPlan:
         return np.concatenate(parts)
 
     def shifted(self, dt: float) -> TimedPlan:
+        """The same plan ``dt`` s later (earlier when negative)."""
         return TimedPlan(self.legs, tuple(s + dt for s in self.starts))
 
     def rows(self, linearisation_m: float = LINEARISATION_M) -> tuple[np.ndarray, np.ndarray]:

@@ -102,6 +102,7 @@ class Trajectories:
         return len(self.flight_ids)
 
     def rows_of(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Flight ``k``'s rows: times (n,) s and positions (n, 3) m (views, not copies)."""
         a, b = int(self.offsets[k]), int(self.offsets[k + 1])
         return self.t[a:b], self.xyz[a:b]
 
@@ -215,16 +216,21 @@ class ConflictReport:
 
     @property
     def conflict_pairs(self) -> int:
+        """The number of flight pairs that lost separation."""
         return len(self.pairs)
 
     @property
     def los_events(self) -> int:
+        """The number of loss-of-separation events, over every pair."""
         return sum(len(v) for v in self.pairs.values())
 
     def flights_in_conflict(self) -> set[str]:
+        """Ids of the flights in at least one conflicting pair."""
         return {f for pair in self.pairs for f in pair}
 
     def to_json(self) -> dict[str, Any]:
+        """The report as a JSON object: separation (m), counts, minimum separation (m) and each
+        pair's events (s), pairs sorted."""
         return {
             "separation_h_m": self.h_m, "separation_v_m": self.v_m,
             "conflict_pairs": self.conflict_pairs, "los_events": self.los_events,

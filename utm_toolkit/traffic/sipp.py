@@ -49,6 +49,9 @@ class Actions:
 
 @dataclass
 class SearchStats:
+    """What one :func:`plan_sipp` search did: states expanded, moves checked against the
+    reservations, and whether it stopped at ``max_expansions``."""
+
     expansions: int = 0
     moves_checked: int = 0
     limit_hit: bool = False

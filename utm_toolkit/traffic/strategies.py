@@ -59,7 +59,9 @@ class Strategy(Protocol):
     options: ClassVar[tuple[StrategyOption, ...]]
 
     def plan(self, ctx: TrafficContext, requests: Sequence[FlightRequest]
-             ) -> list[FlightOutcome]: ...
+             ) -> list[FlightOutcome]:
+        """Decide every request: one outcome per flight (accepted with its plan, or rejected with
+        a reason)."""
 
 
 class BaseStrategy:
@@ -77,6 +79,7 @@ class BaseStrategy:
 
     def plan(self, ctx: TrafficContext, requests: Sequence[FlightRequest]
              ) -> list[FlightOutcome]:  # pragma: no cover - abstract
+        """Decide every request against ``ctx``: one outcome per flight (see :class:`Strategy`)."""
         raise NotImplementedError
 
 
@@ -112,17 +115,24 @@ class _OnTime(BaseStrategy):
 
 
 class NoneStrategy(_OnTime):
+    """The baseline ``none``: every flight alone on its solo route (fastest route and level),
+    departing on time."""
+
     name: ClassVar[str] = "none"
     summary: ClassVar[str] = "every flight alone on its solo route, on time (baseline)"
     picks: ClassVar[bool] = False  # the solo route's own level
 
 
 class LayersStrategy(_OnTime):
+    """``layers``: each flight on time, at the cruise level of its heading's sector."""
+
     name: ClassVar[str] = "layers"
     summary: ClassVar[str] = "cruise level by heading sector, on time, no other coordination"
 
     def level(self, ctx: TrafficContext, req: FlightRequest,
               choices: list[tuple[float, Any, int]]) -> tuple[float, Any, int]:
+        """The choice ``(duration s, route, level)`` at the heading's level, else the nearest
+        level a route can fly (the higher on a tie, then the faster)."""
         from .corridor import heading_level
 
         want = heading_level(req.start, req.goal, ctx.lattice.n_levels)
@@ -131,6 +141,9 @@ class LayersStrategy(_OnTime):
 
 
 class DeconflictStrategy(BaseStrategy):
+    """``deconflict``: strategic deconfliction, each flight in priority then first-come order
+    fitted against the intents accepted before it (delay, level, detour, hover)."""
+
     name: ClassVar[str] = "deconflict"
     summary: ClassVar[str] = ("strategic deconfliction: SIPP against the accepted intents in "
                               "priority then first-come order (delay, level, detour, hover)")
@@ -147,6 +160,9 @@ class DeconflictStrategy(BaseStrategy):
 
     def plan(self, ctx: TrafficContext, requests: Sequence[FlightRequest]
              ) -> list[FlightOutcome]:
+        """Fit each request in priority order: its solo trajectory on time if its intent is free,
+        else the earliest-arriving plan :func:`.sipp.plan_sipp` finds; rejected when none fits
+        within the maximum delay."""
         from .reservations import Reservations
         from .sipp import Actions
 
@@ -226,6 +242,7 @@ class StrategyEntry(Entry):
 
     @property
     def cls(self) -> type[Strategy]:
+        """The strategy class."""
         return self.obj  # type: ignore[no-any-return]
 
 
