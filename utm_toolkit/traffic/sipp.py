@@ -245,7 +245,6 @@ class _LazyBad:
         self.res = res
         self.pieces = pieces
         self.hi = hi
-        self.cover = lo
         self.step = self.FIRST_S
         self.bad = res.bad_departures(pieces, lo, min(hi, lo + self.step))
         self.cover = min(hi, lo + self.step)
@@ -262,8 +261,8 @@ class _LazyBad:
                     return tau
             if self.cover >= b:
                 return math.inf
-            # the next window starts where the bad intervals known so far end (a pair that
-            # meets the old window's end is already known whole)
+            # the next window, twice as long, from the end of the last (a pair that meets
+            # both windows comes back twice, merged away)
             self.step *= 2.0
             new = min(self.hi, self.cover + self.step)
             more = self.res.bad_departures(self.pieces, self.cover, new)
@@ -274,6 +273,8 @@ class _LazyBad:
 
 def merge_intervals(iv: np.ndarray) -> np.ndarray:
     """Sorted, merged closed intervals (k, 2)."""
+    if not len(iv):
+        return iv
     iv = iv[np.argsort(iv[:, 0], kind="stable")]
     out = [list(iv[0])]
     for a, b in iv[1:].tolist():
