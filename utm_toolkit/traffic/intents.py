@@ -47,10 +47,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.constraints.timeutil import DEFAULT_EPOCH  # noqa: F401 (the traffic's default)
 from .pieces import AX, AY, BX, BY, GROW, QUAD_SEGS, T0, T1, Z0, Z1, IntentShape, row_pieces, still
-
-#: The traffic's default epoch (the start of its seconds), RFC3339.
-DEFAULT_EPOCH = "2026-01-01T00:00:00Z"
 
 
 def precision_m() -> float:
@@ -61,34 +59,26 @@ def precision_m() -> float:
 
 
 def parse_epoch(text: str | _dt.datetime | None) -> _dt.datetime:
-    """An RFC3339 time with its zone (``2026-01-01T00:00:00Z``) as an aware datetime.
+    """An RFC3339 time with its zone (``2026-01-01T00:00:00Z``) as an aware UTC datetime:
+    the constraints' :func:`~utm_toolkit.geometry.constraints.parse_epoch`, stricter on
+    text (F3548 times are RFC3339 with seconds).
 
     Raises
     ------
     InputError
         For a text that is not an RFC3339 date-time with a time zone.
     """
-    from ..io.inputs import shown
-
-    if text is None:
-        text = DEFAULT_EPOCH
-    if isinstance(text, _dt.datetime):
-        if text.tzinfo is None:
-            raise InputError(f"epoch {text.isoformat()}: expected a time zone (RFC3339)")
-        return text.astimezone(_dt.UTC)
-    s = str(text).strip()
     import re
 
-    if not re.fullmatch(r"\d{4}-\d{2}-\d{2}[Tt]\d{2}:\d{2}:\d{2}(\.\d+)?([Zz]|[+-]\d{2}:\d{2})",
-                        s):
+    from ..geometry.constraints.timeutil import parse_epoch as parse_any_epoch
+    from ..io.inputs import shown
+
+    if isinstance(text, str) and not re.fullmatch(
+            r"\d{4}-\d{2}-\d{2}[Tt]\d{2}:\d{2}:\d{2}(\.\d+)?([Zz]|[+-]\d{2}:\d{2})",
+            text.strip()):
         raise InputError(f"epoch {shown(text)}: expected an RFC3339 date-time with a zone, "
                          "e.g. 2026-01-01T00:00:00Z")
-    try:
-        t = _dt.datetime.fromisoformat(s.replace("z", "Z").replace("Z", "+00:00"))
-    except ValueError:
-        raise InputError(f"epoch {shown(text)}: not a valid date and time (RFC3339, e.g. "
-                         "2026-01-01T00:00:00Z)") from None
-    return t.astimezone(_dt.UTC)
+    return parse_any_epoch(text, "epoch")
 
 
 def rfc3339(epoch: _dt.datetime, seconds: float) -> str:
